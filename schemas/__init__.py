@@ -1,0 +1,1 @@
+"""The contracts between stages: the scene format (JSON Schema) and the log format (protobuf in MCAP)."""

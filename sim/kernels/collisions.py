@@ -1,0 +1,49 @@
+"""Sphere and plane collisions of the reference, per mass and independent, so parallel."""
+import numpy as np
+from numba import njit, prange
+
+SURFACE_OFFSET = 1e-4  # a plane pushes a crossing mass this far back to the side it came from
+
+
+@njit(parallel=True, cache=True, fastmath=False)
+def collide_objects(x, x_last, pinned, planes, spheres, contacts):
+    """Planes first, then spheres (the reference's order). contacts[i] = 1 if mass i was moved."""
+    n = x.shape[0]
+    for i in prange(n):
+        contacts[i] = 0
+        if pinned[i]:
+            continue
+        for p in range(planes.shape[0]):
+            px, py, pz = planes[p, 0], planes[p, 1], planes[p, 2]
+            nx, ny, nz = planes[p, 3], planes[p, 4], planes[p, 5]
+            d_now = (x[i, 0] - px) * nx + (x[i, 1] - py) * ny + (x[i, 2] - pz) * nz
+            d_last = (x_last[i, 0] - px) * nx + (x_last[i, 1] - py) * ny + (x_last[i, 2] - pz) * nz
+            # a mass exactly on the plane counts as on the positive side
+            if (d_now >= 0.0) == (d_last >= 0.0):
+                continue
+            side = 1.0 if d_last >= 0.0 else -1.0
+            keep = 1.0 - planes[p, 6]
+            for c in range(3):
+                nc = planes[p, 3 + c]
+                target = x[i, c] - d_now * nc + side * SURFACE_OFFSET * nc
+                x[i, c] = x_last[i, c] + keep * (target - x_last[i, c])
+            contacts[i] = 1
+        for s in range(spheres.shape[0]):
+            dx = x[i, 0] - spheres[s, 0]
+            dy = x[i, 1] - spheres[s, 1]
+            dz = x[i, 2] - spheres[s, 2]
+            r = spheres[s, 3]
+            dist2 = dx * dx + dy * dy + dz * dz
+            if dist2 > r * r:
+                continue
+            dist = np.sqrt(dist2)
+            if dist == 0.0:  # at the centre any direction is as good; the reference divides by zero
+                dx, dy, dz, dist = 0.0, 1.0, 0.0, 1.0
+            keep = 1.0 - spheres[s, 4]
+            tx = spheres[s, 0] + dx / dist * r
+            ty = spheres[s, 1] + dy / dist * r
+            tz = spheres[s, 2] + dz / dist * r
+            x[i, 0] = x_last[i, 0] + keep * (tx - x_last[i, 0])
+            x[i, 1] = x_last[i, 1] + keep * (ty - x_last[i, 1])
+            x[i, 2] = x_last[i, 2] + keep * (tz - x_last[i, 2])
+            contacts[i] = 1

@@ -1,0 +1,125 @@
+"""The static Model: everything about a scene that does not change while it runs."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim import grid
+
+SELF_COLLISION_MODES = ("off", "reference", "neighbours")
+
+
+@dataclass(frozen=True, eq=False)
+class Model:
+    num_width_points: int
+    num_height_points: int
+    width: float
+    height: float
+    rest_positions: np.ndarray  # (N, 3) float64, the grid as built: frame 0
+    mass: float  # every point mass weighs the same
+    pinned: np.ndarray  # (N,) bool
+    gravity: np.ndarray  # (3,) m/s^2
+    damping: float  # fraction of velocity lost per substep (scene percent / 100)
+    frames_per_sec: float
+    substeps: int
+    # Springs in creation order. All of them take part in the stretch limit; only enabled kinds exert force.
+    springs: np.ndarray  # (S, 2) int64: (owner, partner)
+    spring_kinds: np.ndarray  # (S,) int8: grid.STRUCTURAL / SHEARING / BENDING
+    rest_lengths: np.ndarray  # (S,) float64
+    spring_ks: np.ndarray  # (S,) float64: ks, 0.2 ks for bending, 0 for a disabled kind
+    enabled_kinds: tuple  # names of the kinds that exert force
+    # Force springs only (enabled kinds), and per mass the incident ones in creation order, so a gather
+    # adds them in the same order as the reference's sequential scatter.
+    force_springs: np.ndarray  # (F,) int64 indices into springs
+    incident_start: np.ndarray  # (N+1,) int64
+    incident_slot: np.ndarray  # (2F,) int64 index into force_springs
+    incident_sign: np.ndarray  # (2F,) float64: -1 on the owner end, +1 on the partner end
+    # Colliders, in the order they act: planes first, then spheres (the reference reads scene keys sorted).
+    spheres: np.ndarray  # (K, 5): origin xyz, radius, friction
+    planes: np.ndarray  # (P, 7): point xyz, unit normal xyz, friction
+    thickness: float
+    self_collision: str  # 'off' | 'reference' | 'neighbours'
+    hash_box: np.ndarray  # (3,) box size of the self-collision hash
+    triangles: np.ndarray  # (M, 3) uint32, for normals and rendering
+    uvs: np.ndarray  # (N, 2) float32
+
+    @property
+    def num_masses(self) -> int:
+        return self.rest_positions.shape[0]
+
+    @property
+    def dt(self) -> float:
+        # The reference's 1/frames_per_sec/simulation_steps, in the same order of operations.
+        return 1.0 / self.frames_per_sec / self.substeps
+
+    @property
+    def pinned_indices(self) -> np.ndarray:
+        return np.flatnonzero(self.pinned).astype(np.uint32)
+
+
+def _incidence(pairs: np.ndarray, n: int):
+    """Per mass, the springs touching it in creation order, with the sign of their force on it."""
+    f = pairs.shape[0]
+    mass_of = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    slot = np.concatenate([np.arange(f), np.arange(f)])
+    sign = np.concatenate([np.full(f, -1.0), np.full(f, 1.0)])
+    order = np.lexsort((slot, mass_of))
+    start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(mass_of, minlength=n), out=start[1:])
+    return start, np.ascontiguousarray(slot[order]), np.ascontiguousarray(sign[order])
+
+
+def build_model(scene: dict, substeps: int | None = None) -> Model:
+    """Build the static model of a validated, normalised scene dict (see schemas.scene)."""
+    cloth, settings = scene["cloth"], scene["simulation"]
+    nw, nh = int(cloth["num_width_points"]), int(cloth["num_height_points"])
+    width, height = float(cloth["width"]), float(cloth["height"])
+    positions = grid.grid_positions(width, height, nw, nh, cloth["orientation"], settings["seed"])
+    n = nw * nh
+
+    pinned = np.zeros(n, dtype=bool)
+    for x, y in cloth.get("pinned", []):
+        pinned[y * nw + x] = True
+
+    pairs, kinds = grid.grid_springs(nw, nh)
+    rest = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
+    enabled = {grid.STRUCTURAL: cloth["enable_structural"], grid.SHEARING: cloth["enable_shearing"],
+               grid.BENDING: cloth["enable_bending"]}
+    ks = float(cloth["ks"])
+    kind_ks = np.array([ks if enabled[k] else 0.0 for k in (grid.STRUCTURAL, grid.SHEARING, grid.BENDING)])
+    kind_ks[grid.BENDING] *= grid.BENDING_SCALE
+    spring_ks = kind_ks[kinds]
+    force_springs = np.flatnonzero(np.array([enabled[k] for k in range(3)])[kinds] & (spring_ks > 0))
+    start, slot, sign = _incidence(pairs[force_springs], n)
+
+    spheres = np.array([[*s["origin"], s["radius"], s["friction"]] for s in scene.get("sphere", [])],
+                       dtype=np.float64).reshape(-1, 5)
+    planes = np.array([[*p["point"], *p["normal"], p["friction"]] for p in scene.get("plane", [])],
+                      dtype=np.float64).reshape(-1, 7)
+
+    mode = settings["self_collision"]
+    mode = {True: "reference", False: "off"}.get(mode, mode)
+    if mode not in SELF_COLLISION_MODES:
+        raise ValueError(f"simulation.self_collision: unknown mode {mode!r}")
+    box_w, box_h = 3.0 * width / nw, 3.0 * height / nh
+
+    return Model(
+        num_width_points=nw, num_height_points=nh, width=width, height=height,
+        rest_positions=positions,
+        mass=width * height * float(cloth["density"]) / nw / nh,
+        pinned=pinned,
+        gravity=np.asarray(settings["gravity"], dtype=np.float64),
+        damping=float(cloth["damping"]) / 100.0,
+        frames_per_sec=float(settings["frames_per_sec"]),
+        substeps=int(substeps if substeps is not None else settings["simulation_steps"]),
+        springs=pairs, spring_kinds=kinds, rest_lengths=rest, spring_ks=spring_ks,
+        enabled_kinds=tuple(grid.KIND_NAMES[k] for k in range(3) if enabled[k]),
+        force_springs=force_springs.astype(np.int64), incident_start=start, incident_slot=slot,
+        incident_sign=sign,
+        spheres=spheres, planes=planes,
+        thickness=float(cloth["thickness"]),
+        self_collision=mode,
+        hash_box=np.array([box_w, box_h, max(box_w, box_h)]),
+        triangles=grid.grid_triangles(nw, nh), uvs=grid.grid_uvs(nw, nh),
+    )

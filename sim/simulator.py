@@ -1,0 +1,88 @@
+"""Run a model frame by frame: frame 0 is the initial state, frame k the state after k*substeps substeps."""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from sim.corrections import CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS
+from sim.integrators import make_integrator
+from sim.kernels.diagnostics import farthest_from, kinetic_energy, max_strain
+from sim.kernels.normals import vertex_normals
+from sim.state import State
+
+
+class SimulationDiverged(RuntimeError):
+    """The state stopped being finite or flew off; `frame` is the first bad frame."""
+
+    def __init__(self, frame: int, reason: str):
+        super().__init__(f"diverged at frame {frame}: {reason}")
+        self.frame, self.reason = frame, reason
+
+
+@dataclass
+class Frame:
+    index: int
+    sim_time: float
+    positions: np.ndarray  # (N, 3) float64, a view of the live state: copy to keep
+    normals: np.ndarray  # (N, 3) float64, unit
+    stats: dict = field(default_factory=dict)
+
+
+def escape_radius(model, sim_time: float) -> float:
+    """How far from its start any mass of a healthy run can be: ten times the scene's size, plus free fall."""
+    extent = max(model.width, model.height)
+    for s in model.spheres:
+        extent = max(extent, float(np.linalg.norm(s[:3] - model.rest_positions.mean(0))) + s[3])
+    for p in model.planes:
+        extent = max(extent, float(np.linalg.norm(p[:3] - model.rest_positions.mean(0))))
+    fall = 0.5 * float(np.linalg.norm(model.gravity)) * (sim_time + 1.0) ** 2
+    return 10.0 * extent + 2.0 * fall
+
+
+class Simulator:
+    def __init__(self, model, integrator: str = "verlet", **options):
+        self.model = model
+        self.integrator = make_integrator(integrator, model, **options)
+        self.state = State.at_rest(model)
+        self._scratch = State.at_rest(model)
+        self._normals = np.zeros_like(self.state.positions)
+        self._centre = model.rest_positions.mean(axis=0)
+        self.substeps_done = 0
+
+    def substep(self) -> None:
+        self.integrator.step(self.state, self._scratch, self.model.dt)
+        self.state, self._scratch = self._scratch, self.state
+        self.substeps_done += 1
+
+    def _frame(self, index: int, wall: float) -> Frame:
+        m, s = self.model, self.state
+        sim_time = index / m.frames_per_sec
+        far = farthest_from(s.positions, self._centre)
+        if not np.isfinite(far):
+            raise SimulationDiverged(index, "positions are no longer finite")
+        if far > escape_radius(m, sim_time):
+            raise SimulationDiverged(index, f"a mass is {far:.3g} m from the cloth's start")
+        vertex_normals(s.positions, m.triangles, self._normals)
+        counters = self.integrator.counters
+        stats = {
+            "frame": index, "sim_time": sim_time, "substeps": 0 if index == 0 else m.substeps,
+            "wall_time": wall, "kinetic_energy": float(kinetic_energy(s.positions, s.last_positions, m.mass, m.dt)),
+            "max_strain": float(max_strain(s.positions, m.springs, m.rest_lengths)),
+            "constraint_corrections": int(counters[CONSTRAINT_CORRECTIONS]),
+            "object_contacts": int(counters[OBJECT_CONTACTS]),
+            "self_contacts": int(counters[SELF_CONTACTS]),
+        }
+        counters[:] = 0
+        return Frame(index, sim_time, s.positions, self._normals, stats)
+
+    def frames(self, count: int) -> Iterator[Frame]:
+        """Yield frames 0..count-1. Raises SimulationDiverged at the first bad frame, after the good ones."""
+        yield self._frame(0, 0.0)
+        for index in range(1, count):
+            start = time.perf_counter()
+            for _ in range(self.model.substeps):
+                self.substep()
+            yield self._frame(index, time.perf_counter() - start)
