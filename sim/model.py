@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import grid
+from sim.kernels.springs import DIRECTIONS
 
 SELF_COLLISION_MODES = ("off", "reference", "neighbours")
 
@@ -29,12 +30,10 @@ class Model:
     rest_lengths: np.ndarray  # (S,) float64
     spring_ks: np.ndarray  # (S,) float64: ks, 0.2 ks for bending, 0 for a disabled kind
     enabled_kinds: tuple  # names of the kinds that exert force
-    # Force springs only (enabled kinds), and per mass the incident ones in creation order, so a gather
-    # adds them in the same order as the reference's sequential scatter.
-    force_springs: np.ndarray  # (F,) int64 indices into springs
-    incident_start: np.ndarray  # (N+1,) int64
-    incident_slot: np.ndarray  # (2F,) int64 index into force_springs
-    incident_sign: np.ndarray  # (2F,) float64: -1 on the owner end, +1 on the partner end
+    # The same springs as stencils over the grid, one per direction of sim.kernels.springs.DIRECTIONS:
+    direction_rest: np.ndarray  # (6, nh, nw) rest length of the spring a mass owns that way; 0 if none
+    direction_ks: np.ndarray  # (6,) stiffness of that direction's kind
+    direction_active: np.ndarray  # (6,) bool: the kind is enabled, so the direction exerts force
     # Colliders, in the order they act: planes first, then spheres (the reference reads scene keys sorted).
     spheres: np.ndarray  # (K, 5): origin xyz, radius, friction
     planes: np.ndarray  # (P, 7): point xyz, unit normal xyz, friction
@@ -58,16 +57,15 @@ class Model:
         return np.flatnonzero(self.pinned).astype(np.uint32)
 
 
-def _incidence(pairs: np.ndarray, n: int):
-    """Per mass, the springs touching it in creation order, with the sign of their force on it."""
-    f = pairs.shape[0]
-    mass_of = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    slot = np.concatenate([np.arange(f), np.arange(f)])
-    sign = np.concatenate([np.full(f, -1.0), np.full(f, 1.0)])
-    order = np.lexsort((slot, mass_of))
-    start = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(mass_of, minlength=n), out=start[1:])
-    return start, np.ascontiguousarray(slot[order]), np.ascontiguousarray(sign[order])
+def _direction_rest(pairs, kinds, rest, nw, nh):
+    """Scatter the spring list's rest lengths into per-direction grids (owner-indexed)."""
+    out = np.zeros((len(DIRECTIONS), nh, nw))
+    oy, ox = np.divmod(pairs[:, 0], nw)
+    py, px = np.divmod(pairs[:, 1], nw)
+    for d, (dx, dy) in enumerate(DIRECTIONS):
+        sel = (px - ox == dx) & (py - oy == dy)
+        out[d, oy[sel], ox[sel]] = rest[sel]
+    return out
 
 
 def build_model(scene: dict, substeps: int | None = None) -> Model:
@@ -90,8 +88,8 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
     kind_ks = np.array([ks if enabled[k] else 0.0 for k in (grid.STRUCTURAL, grid.SHEARING, grid.BENDING)])
     kind_ks[grid.BENDING] *= grid.BENDING_SCALE
     spring_ks = kind_ks[kinds]
-    force_springs = np.flatnonzero(np.array([enabled[k] for k in range(3)])[kinds] & (spring_ks > 0))
-    start, slot, sign = _incidence(pairs[force_springs], n)
+    direction_kinds = np.array([grid.STRUCTURAL, grid.STRUCTURAL, grid.SHEARING, grid.SHEARING,
+                                grid.BENDING, grid.BENDING])
 
     spheres = np.array([[*s["origin"], s["radius"], s["friction"]] for s in scene.get("sphere", [])],
                        dtype=np.float64).reshape(-1, 5)
@@ -115,8 +113,9 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
         substeps=int(substeps if substeps is not None else settings["simulation_steps"]),
         springs=pairs, spring_kinds=kinds, rest_lengths=rest, spring_ks=spring_ks,
         enabled_kinds=tuple(grid.KIND_NAMES[k] for k in range(3) if enabled[k]),
-        force_springs=force_springs.astype(np.int64), incident_start=start, incident_slot=slot,
-        incident_sign=sign,
+        direction_rest=_direction_rest(pairs, kinds, rest, nw, nh),
+        direction_ks=kind_ks[direction_kinds],
+        direction_active=kind_ks[direction_kinds] > 0,
         spheres=spheres, planes=planes,
         thickness=float(cloth["thickness"]),
         self_collision=mode,

@@ -1,61 +1,91 @@
-"""Hooke springs and the damped Verlet update, as two parallel passes with no write races."""
+"""Hooke springs and the damped Verlet update as grid stencils.
+
+Every spring of a kind links a mass to the partner at one fixed grid offset, so a kind's springs form a
+2-D array over the grid. Two parallel passes over rows, with contiguous inner loops the compiler vectorises:
+  1. each direction's spring force, F = ks (|d| - rest) d / |d| with d = x_owner - x_partner;
+  2. per mass, gravity minus the forces of the springs it owns plus those of the springs it is partner of,
+     then the Verlet step into a separate output state (no write races, state_in intact).
+"""
 import numpy as np
 from numba import njit, prange
 
-
-@njit(parallel=True, fastmath=False, cache=True)
-def spring_forces(x, springs, force_springs, rest, ks, out):
-    """out[k] = force of force-spring k on its partner end: ks (|d| - rest) d/|d|, d = x[owner] - x[partner]."""
-    for k in prange(force_springs.shape[0]):
-        s = force_springs[k]
-        a, b = springs[s, 0], springs[s, 1]
-        dx = x[a, 0] - x[b, 0]
-        dy = x[a, 1] - x[b, 1]
-        dz = x[a, 2] - x[b, 2]
-        length = np.sqrt(dx * dx + dy * dy + dz * dz)
-        f = ks[s] * (length - rest[s])
-        inv = 1.0 / length if length > 0.0 else 0.0
-        out[k, 0] = f * (dx * inv)
-        out[k, 1] = f * (dy * inv)
-        out[k, 2] = f * (dz * inv)
+# (dx, dy) from owner to partner, in the reference's creation order per mass:
+# structural left, structural above, shearing upper-left, shearing upper-right, bending two left, two above.
+DIRECTIONS = np.array([(-1, 0), (0, -1), (-1, -1), (1, -1), (-2, 0), (0, -2)], dtype=np.int64)
 
 
-@njit(parallel=True, fastmath=False, cache=True)
-def gather_forces(external, spring_force, start, slot, sign, out):
-    """Per mass: external force plus its incident springs in creation order (the reference's summation order)."""
-    n = out.shape[0]
-    for i in prange(n):
-        fx, fy, fz = external[0], external[1], external[2]
-        for e in range(start[i], start[i + 1]):
-            k, sg = slot[e], sign[e]
-            fx += sg * spring_force[k, 0]
-            fy += sg * spring_force[k, 1]
-            fz += sg * spring_force[k, 2]
-        out[i, 0], out[i, 1], out[i, 2] = fx, fy, fz
+@njit(parallel=True, cache=True)
+def to_planes(x, nw, nh, planes):
+    """(N, 3) positions -> planes[c, y, x], so a grid row of one coordinate is contiguous."""
+    for j in prange(nh):
+        for i in range(nw):
+            k = j * nw + i
+            planes[0, j, i] = x[k, 0]
+            planes[1, j, i] = x[k, 1]
+            planes[2, j, i] = x[k, 2]
 
 
-@njit(parallel=True, fastmath=False, cache=True)
-def verlet_gather(x, x_last, pinned, external, spring_force, start, slot, sign,
-                  mass, keep, dt, x_out, x_last_out):
-    """Gather each mass's force and take one damped Verlet step: x' = x + keep (x - x_last) + f/m dt^2.
+@njit(parallel=True, cache=True)
+def _direction_rows(p, rest, k, ox, oy, out):
+    """One direction's forces over the grid, as one vectorised sweep with no branch: a mass with no spring
+    this way has rest = 0 and gets exactly zero, whatever its clamped partner index points at.
+    (Numba drops negative-index checks only for a loop from a literal 0; prange's index is unsigned.)"""
+    nh, nw = p.shape[1], p.shape[2]
+    for j in prange(nh):
+        jb = max(np.int64(j) + oy, 0)
+        for i in range(nw):
+            ib = min(max(i + ox, 0), nw - 1)
+            dx = p[0, j, i] - p[0, jb, ib]
+            dy = p[1, j, i] - p[1, jb, ib]
+            dz = p[2, j, i] - p[2, jb, ib]
+            length = np.sqrt(dx * dx + dy * dy + dz * dz)
+            r = rest[j, i]
+            f = k * (length - r) / length if r > 0.0 else 0.0
+            out[0, j, i] = f * dx
+            out[1, j, i] = f * dy
+            out[2, j, i] = f * dz
 
-    Writes a separate output state, so the pass is race free and a solver can keep state_in intact."""
-    n = x.shape[0]
-    for i in prange(n):
-        if pinned[i]:
-            for c in range(3):
-                x_out[i, c] = x[i, c]
-                x_last_out[i, c] = x_last[i, c]
-            continue
-        fx, fy, fz = external[0], external[1], external[2]
-        for e in range(start[i], start[i + 1]):
-            k, sg = slot[e], sign[e]
-            fx += sg * spring_force[k, 0]
-            fy += sg * spring_force[k, 1]
-            fz += sg * spring_force[k, 2]
-        # Same order of operations as the reference: x + keep (x - x_last) + f / m * dt * dt.
-        x0, x1, x2 = x[i, 0], x[i, 1], x[i, 2]
-        x_out[i, 0] = x0 + keep * (x0 - x_last[i, 0]) + fx / mass * dt * dt
-        x_out[i, 1] = x1 + keep * (x1 - x_last[i, 1]) + fy / mass * dt * dt
-        x_out[i, 2] = x2 + keep * (x2 - x_last[i, 2]) + fz / mass * dt * dt
-        x_last_out[i, 0], x_last_out[i, 1], x_last_out[i, 2] = x0, x1, x2
+
+def direction_forces(p, active, rest, ks, force):
+    """force[d, c, y, x] = spring force of the direction-d spring owned by mass (x, y); 0 where none."""
+    for d in range(DIRECTIONS.shape[0]):
+        if active[d]:
+            _direction_rows(p, rest[d], ks[d], DIRECTIONS[d, 0], DIRECTIONS[d, 1], force[d])
+
+
+@njit(parallel=True, cache=True)
+def verlet_stencil(x, x_last, pinned, external, force, active, mass, keep, dt, total, x_out, x_last_out):
+    """Sum each mass's forces from the direction arrays and take a damped Verlet step:
+    x' = x + keep (x - x_last) + f / m * dt * dt (the reference's order of operations).
+    A mass feels minus the force of each spring it owns and plus that of each spring it is partner of.
+    total[c, y, x] is scratch for the summed force; rows are summed in contiguous, vectorised sweeps."""
+    nh, nw = force.shape[2], force.shape[3]
+    for j in prange(nh):
+        jj = np.int64(j)
+        for c in range(3):
+            for i in range(nw):
+                total[c, j, i] = external[c]
+            for d in range(DIRECTIONS.shape[0]):
+                if not active[d]:
+                    continue
+                ox, oy = DIRECTIONS[d, 0], DIRECTIONS[d, 1]
+                jo = jj - oy  # the owners whose partner sits in row j
+                row_ok = jo < nh
+                jo = min(jo, nh - 1)
+                for i in range(nw):
+                    io = i - ox
+                    ok = row_ok & (io >= 0) & (io < nw)
+                    io = min(max(io, 0), nw - 1)
+                    partner_term = force[d, c, jo, io] if ok else 0.0
+                    total[c, j, i] += partner_term - force[d, c, j, i]
+        for i in range(nw):
+            k = jj * nw + i
+            if pinned[k]:
+                for c in range(3):
+                    x_out[k, c] = x[k, c]
+                    x_last_out[k, c] = x_last[k, c]
+            else:
+                for c in range(3):
+                    xc = x[k, c]
+                    x_out[k, c] = xc + keep * (xc - x_last[k, c]) + total[c, j, i] / mass * dt * dt
+                    x_last_out[k, c] = xc

@@ -1,0 +1,76 @@
+# clothsim: the Makefile is the pipeline. Logs -> .rrd / PNG / video are file targets with real dependencies:
+# editing a scene re-simulates only that scene; re-rendering never re-simulates.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+CLOTHSIM := $(VENV)/bin/clothsim
+STAMP := $(VENV)/.installed
+
+SCENE ?= pinned2
+SHADER ?= phong
+FRAMES ?=
+SIZE ?= 800x600
+OUT ?= out
+SCENES := pinned2 pinned4 sphere plane selfCollision
+DEMO_SECONDS ?= 3
+
+FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
+
+.PHONY: all demo test test-fast bench chart golden proto venv egl clean help simulate replay render
+all: demo
+
+help:
+	@echo "make demo            set up .venv, simulate, replay and render every reference scene into $(OUT)/"
+	@echo "make test            set up .venv and run the test suite"
+	@echo "make simulate SCENE=sphere       $(OUT)/logs/SCENE.mcap"
+	@echo "make replay SCENE=sphere         $(OUT)/rrd/SCENE.rrd"
+	@echo "make render SCENE=sphere SHADER=mirror [SIZE=800x600]   PNGs and an MP4 from the existing log"
+	@echo "make bench / make chart / make golden / make proto"
+
+# --- set-up ---------------------------------------------------------------------------------------------
+venv: $(STAMP)
+$(STAMP): pyproject.toml
+	@$(MAKE) --no-print-directory egl
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $@
+
+# Headless rendering needs Mesa's EGL; install it when missing and we are root (Debian/Ubuntu).
+egl:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libEGL_mesa'; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Mesa EGL (libegl1 libegl-mesa0 libgl1-mesa-dri)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null; \
+	  else echo "warning: Mesa EGL not found; rendering needs: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri"; fi; \
+	fi
+
+# --- tests and measurements -----------------------------------------------------------------------------
+test: $(STAMP)
+	$(PY) -m pytest -q -n 2 --dist loadgroup
+
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -x -m "not slow"
+
+bench: $(STAMP)
+	$(PY) -m bench
+
+golden: $(STAMP)
+	$(PY) -m tests.make_golden
+
+proto:
+	$(PY) -m grpc_tools.protoc -Ischemas --include_imports --descriptor_set_out=schemas/cloth.desc schemas/cloth.proto
+
+# --- the pipeline ---------------------------------------------------------------------------------------
+$(OUT)/logs/%.mcap: scenes/%.json $(STAMP)
+	$(CLOTHSIM) simulate scenes/$*.json $(FRAMES_ARG) --out $@ --force
+
+$(OUT)/rrd/%.rrd: $(OUT)/logs/%.mcap
+	$(CLOTHSIM) replay $< --save $@
+
+simulate: $(OUT)/logs/$(SCENE).mcap
+replay: $(OUT)/rrd/$(SCENE).rrd
+
+clean:
+	rm -rf $(OUT) bench/results.json study
