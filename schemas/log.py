@@ -274,6 +274,7 @@ def open_log(path) -> LogReader:
             raise LogError(f"{path}: not an MCAP file ({'empty' if size == 0 else 'bad magic bytes'})")
         warnings, summary, run = [], None, {}
         try:
+            f.seek(0)
             reader = make_reader(f)
             summary = reader.get_summary()
             if summary is not None:
