@@ -10,7 +10,7 @@ from pathlib import Path
 from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
 from schemas.log import LogWriter, atomic_exclusive_open
-from schemas.scene import SceneError, load_scene
+from schemas.scene import BUILTIN_SCENES, SceneError, load_scene
 from sim import SimulationDiverged, Simulator, build_model
 from sim.integrators import INTEGRATORS
 
@@ -92,6 +92,28 @@ def solver_settings(model, integrator: str) -> dict:
             "self_collision": model.self_collision, "enabled_springs": list(model.enabled_kinds)}
 
 
+def scene_source(path: Path) -> str:
+    """Built-in scenes are named the same on every machine, so logs of them stay byte-identical."""
+    return f"scenes/{path.name}" if path.resolve().parent == BUILTIN_SCENES else str(path)
+
+
+def resolve_substeps(scene, scene_path, integrator: str, count: int):
+    """simulation_steps "auto": the fewest substeps stable for the integrator and within simulation.tolerance,
+    from short trial runs (sim.stability). Returns (substeps, or None for the scene's own; the choice)."""
+    settings = scene["simulation"]
+    if settings["simulation_steps"] != "auto":
+        return None, None
+    from sim.stability import choose_substeps
+    horizon = min(0.5, max(count - 1, 1) / float(settings["frames_per_sec"]))
+    try:
+        choice = choose_substeps(scene, integrator, float(settings["tolerance"]), horizon=horizon)
+    except ValueError as exc:
+        raise UserError(f"{scene_path}: simulation.simulation_steps: auto: {exc}") from None
+    print(f"simulation_steps auto: {choice.substeps} substeps per frame for {integrator}: {choice.reason}",
+          file=sys.stderr)
+    return choice.substeps, choice
+
+
 def run(args) -> int:
     try:
         scene, scene_path = load_scene(args.scene, args.overrides)
@@ -101,7 +123,8 @@ def run(args) -> int:
     fps = float(scene["simulation"]["frames_per_sec"])
     count = frame_count(args, fps)
     out = args.out or Path("logs") / f"{scene_path.stem}.mcap"
-    model = build_model(scene)
+    substeps, choice = resolve_substeps(scene, scene_path, integrator, count)
+    model = build_model(scene, substeps)
     simulator = Simulator(model, integrator)
 
     stream = prepare_output(out, args.force)
@@ -111,7 +134,10 @@ def run(args) -> int:
     try:
         with _StopFlag() as stop, progress(total=count, desc=scene_path.stem, unit="frame",
                                            disable=args.quiet) as bar:
-            writer.write_header(scene, solver_settings(model, integrator), str(scene_path), versions(),
+            solver = solver_settings(model, integrator)
+            if choice is not None:
+                solver["substeps_auto"] = choice.reason
+            writer.write_header(scene, solver, scene_source(scene_path), versions(),
                                 model.num_width_points, model.num_height_points, model.triangles, model.uvs,
                                 model.pinned_indices)
             try:
@@ -143,6 +169,7 @@ def run(args) -> int:
     rtf = simulated / wall if wall > 0 else float("inf")
     if status != "complete":
         print(f"clothsim simulate: {status}: {reason}", file=sys.stderr)
+    picked = f", {model.substeps} substeps chosen by auto" if choice is not None else ""
     print(f"{out}: {frames} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
-          f"({rtf:.2f}x real time), {size / 1e6:.2f} MB")
+          f"({rtf:.2f}x real time{picked}), {size / 1e6:.2f} MB")
     return code

@@ -95,6 +95,7 @@ class LogWriter:
             num_width_points=num_width_points, num_height_points=num_height_points,
             triangles=_u32(triangles), uvs=_f32(uvs, 2), pinned=_u32(pinned),
             num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
+        self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
 
     def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:
         t = frame_time_ns(frame, self.frames_per_sec)
@@ -185,7 +186,7 @@ class LogReader:
             f.seek(ref.offset + 9)
             chunk = Chunk.read(ReadDataStream(f))
         out = {}
-        for record in breakup_chunk(chunk):
+        for record in breakup_chunk(chunk, validate_crc=True):  # flipped bytes must not replay as garbage
             if isinstance(record, Channel):
                 self._channels[record.id] = record.topic
             elif isinstance(record, Message):

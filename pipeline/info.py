@@ -1,0 +1,55 @@
+"""`clothsim info LOG.mcap`: what a log holds, read from its index."""
+from __future__ import annotations
+
+import json
+
+from pipeline.errors import UserError
+from schemas.log import LogError, open_log
+
+
+def register(sub) -> None:
+    p = sub.add_parser("info", help="print what a log holds",
+                       description="Print a log's scene, solver settings, frames, time span, size, and whether "
+                                   "it was finalised or recovered from a run that did not finish.")
+    p.add_argument("log", help="an MCAP log written by clothsim simulate")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.set_defaults(func=run)
+
+
+def describe(log) -> dict:
+    cloth = log.scene["cloth"]
+    return {
+        "path": str(log.path), "size_bytes": log.size_bytes, "schema_version": log.schema_version,
+        "source": log.source, "versions": log.versions,
+        "grid": [cloth["num_width_points"], cloth["num_height_points"]],
+        "spheres": len(log.scene.get("sphere", [])), "planes": len(log.scene.get("plane", [])),
+        "solver": log.solver, "frames": log.frame_count, "frames_per_sec": log.frames_per_sec,
+        "time_span": [0.0, log.duration],
+        "state": "finalised" if log.finalised else "recovered",
+        "run": log.run, "warnings": log.warnings,
+    }
+
+
+def run(args) -> int:
+    try:
+        log = open_log(args.log)
+    except LogError as exc:
+        raise UserError(str(exc)) from None
+    d = describe(log)
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    solver = d["solver"]
+    status = d["run"].get("status", "unknown (run did not finish)")
+    reason = d["run"].get("reason")
+    print(f"{d['path']}  ({d['size_bytes'] / 1e6:.2f} MB, log schema v{d['schema_version']}, {d['state']})")
+    print(f"  scene     {d['source']}: {d['grid'][0]}x{d['grid'][1]} cloth, {d['spheres']} sphere(s), "
+          f"{d['planes']} plane(s)")
+    print(f"  solver    {solver.get('integrator')}, {solver.get('substeps')} substeps/frame, dt {solver.get('dt', 0):.3g} s, "
+          f"self-collision {solver.get('self_collision')}, springs {', '.join(solver.get('enabled_springs', []))}")
+    print(f"  frames    {d['frames']} at {d['frames_per_sec']:g} fps, t = 0 .. {d['time_span'][1]:.3f} s")
+    print(f"  run       {status}" + (f": {reason}" if reason else ""))
+    print(f"  versions  " + ", ".join(f"{k} {v}" for k, v in d["versions"].items()))
+    for w in d["warnings"]:
+        print(f"  warning   {w}")
+    return 0

@@ -1,0 +1,110 @@
+"""What a replayed log becomes in rerun: entity paths, the static scene (topology, colliders, settings) and the
+per-frame columns (cloth vertices, pinned masses, solver figures) sent a batch of frames at a time."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import rerun as rr
+
+WORLD = "/world"
+CLOTH = "/world/cloth"
+PINNED = "/world/pinned"
+SPHERES = "/world/spheres"
+PLANES = "/world/planes"
+SCENE_DOCUMENT = "/scene"
+FRAME_TIMELINE, TIME_TIMELINE = "frame", "sim_time"
+
+# /solver/stats field -> scalar entity; fields sharing a parent are drawn in one plot
+STAT_SERIES = {
+    "kinetic_energy": "/solver/kinetic_energy",
+    "max_strain": "/solver/max_strain",
+    "object_contacts": "/solver/contacts/object",
+    "self_contacts": "/solver/contacts/self",
+    "constraint_corrections": "/solver/constraint_corrections",
+    "wall_time": "/solver/wall_time",
+}
+PLOTS = [("kinetic energy", "/solver/kinetic_energy"), ("max strain", "/solver/max_strain"),
+         ("contacts", "/solver/contacts"), ("constraint corrections", "/solver/constraint_corrections"),
+         ("wall time per frame (s)", "/solver/wall_time")]
+
+CLOTH_COLOR = (70, 130, 220)
+COLLIDER_COLOR = (170, 170, 170)
+PINNED_COLOR = (230, 60, 40)
+PLANE_HALF_SIZE = 1.0  # twice the cloth's unit width, so the cloth lands well inside it
+
+
+def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
+    """Everything that does not change over the run. Vertex positions are never here: static data of a component
+    hides all its temporal values, so the cloth would freeze at one frame."""
+    topology = log.topology
+    rec.log(WORLD, rr.ViewCoordinates.RIGHT_HAND_Y_UP, static=True)
+    rec.log(CLOTH, rr.Mesh3D.from_fields(triangle_indices=topology.triangles, vertex_texcoords=topology.uvs,
+                                         albedo_factor=CLOTH_COLOR), static=True)
+    if len(topology.pinned):
+        rec.log(PINNED, rr.Points3D.from_fields(radii=0.012, colors=PINNED_COLOR), static=True)
+    spheres = log.scene.get("sphere") or []
+    if spheres:
+        rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in spheres], radii=[s["radius"] for s in spheres],
+                                         colors=COLLIDER_COLOR, fill_mode="solid"), static=True)
+    planes = log.scene.get("plane") or []
+    if planes:
+        vertices, normals, triangles = plane_quads(planes, cloth_center)
+        rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
+                                  albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+    for field, path in STAT_SERIES.items():
+        rec.log(path, rr.SeriesLines(names=field.replace("_", " ")), static=True)
+    rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def plane_quads(planes: list, center: np.ndarray):
+    """One square per plane, centred under the cloth (the plane's point may be anywhere on it), wound so its
+    face normal is the plane's normal."""
+    vertices, normals, triangles = [], [], []
+    for i, plane in enumerate(planes):
+        n = np.asarray(plane["normal"], dtype=np.float64)
+        n /= np.linalg.norm(n)
+        point = np.asarray(plane["point"], dtype=np.float64)
+        c = center - np.dot(center - point, n) * n
+        helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+        u = np.cross(n, helper)
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)  # (u, v, n) right-handed: u x v = n
+        h = PLANE_HALF_SIZE
+        vertices += [c + h * (-u - v), c + h * (u - v), c + h * (u + v), c + h * (-u + v)]
+        normals += [n] * 4
+        triangles += [(4 * i, 4 * i + 1, 4 * i + 2), (4 * i, 4 * i + 2, 4 * i + 3)]
+    return (np.asarray(vertices, np.float32), np.asarray(normals, np.float32), np.asarray(triangles, np.uint32))
+
+
+def scene_markdown(log) -> str:
+    run = log.run or {}
+    state = "recovered from an unfinished log" if log.recovered else "finalised"
+    lines = [f"# {log.path.name}", "",
+             f"- source: `{log.source}`",
+             f"- frames: {log.frame_count} at {log.frames_per_sec:g} frames/s ({log.duration:.3f} s simulated)",
+             f"- cloth: {log.topology.num_width_points} x {log.topology.num_height_points} masses, "
+             f"{len(log.topology.pinned)} pinned",
+             f"- log: {state}; run status: {run.get('status', 'unknown')}"
+             + (f" ({run['reason']})" if run.get("reason") else ""),
+             "- versions: " + ", ".join(f"{k} {v}" for k, v in log.versions.items() if v)]
+    lines += [f"- warning: {w}" for w in log.warnings]
+    lines += ["", "## Scene", "```json", json.dumps(log.scene, indent=2, sort_keys=True), "```",
+              "", "## Solver", "```json", json.dumps(log.solver, indent=2, sort_keys=True), "```"]
+    return "\n".join(lines) + "\n"
+
+
+def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: list, pinned: np.ndarray) -> None:
+    """One rerun chunk per entity for a batch of consecutive frames: far fewer calls than a log() per frame."""
+    count = len(frames)
+    indexes = [rr.TimeColumn(FRAME_TIMELINE, sequence=[f.frame for f in frames]),
+               rr.TimeColumn(TIME_TIMELINE, duration=np.asarray(times_ns, dtype="timedelta64[ns]"))]
+    vertices = frames[0].positions.shape[0]
+    rec.send_columns(CLOTH, indexes, rr.Mesh3D.columns(
+        vertex_positions=np.concatenate([f.positions for f in frames]),
+        vertex_normals=np.concatenate([f.normals for f in frames])).partition([vertices] * count))
+    if len(pinned):
+        rec.send_columns(PINNED, indexes, rr.Points3D.columns(
+            positions=np.concatenate([f.positions[pinned] for f in frames])).partition([len(pinned)] * count))
+    for field, path in STAT_SERIES.items():
+        rec.send_columns(path, indexes, rr.Scalars.columns(scalars=np.asarray([s[field] for s in stats], float)))
