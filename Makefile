@@ -17,15 +17,17 @@ DEMO_SECONDS ?= 3
 
 FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
 
-.PHONY: all demo test test-fast bench chart golden proto venv egl clean help simulate replay render
+.PHONY: all demo test test-fast bench chart golden golden-images proto venv egl clean help simulate replay render sheet
 all: demo
+.SECONDEXPANSION:
 
 help:
 	@echo "make demo            set up .venv, simulate, replay and render every reference scene into $(OUT)/"
 	@echo "make test            set up .venv and run the test suite"
 	@echo "make simulate SCENE=sphere       $(OUT)/logs/SCENE.mcap"
 	@echo "make replay SCENE=sphere         $(OUT)/rrd/SCENE.rrd"
-	@echo "make render SCENE=sphere SHADER=mirror [SIZE=800x600]   PNGs and an MP4 from the existing log"
+	@echo "make render SCENE=sphere SHADER=mirror [SIZE=800x600] [RENDER_FRAMES=0:90:3]   PNGs + MP4 from the log"
+	@echo "make sheet SCENE=sphere        every shader side by side, last frame"
 	@echo "make bench / make chart / make golden / make proto"
 
 # --- set-up ---------------------------------------------------------------------------------------------
@@ -69,8 +71,44 @@ $(OUT)/logs/%.mcap: scenes/%.json $(STAMP)
 $(OUT)/rrd/%.rrd: $(OUT)/logs/%.mcap
 	$(CLOTHSIM) replay $< --save $@
 
+# A scene's fitting shader for the demo.
+SHADER_pinned2 := phong
+SHADER_pinned4 := normal
+SHADER_sphere := mirror
+SHADER_plane := texture
+SHADER_selfCollision := phong
+RENDER_FRAMES ?=
+VIDEO_FRAMES := ::3
+
+$(OUT)/renders/%.mp4: $(OUT)/logs/$$(firstword $$(subst /, ,$$*)).mcap
+	$(CLOTHSIM) render $< --shader $(notdir $*) --size $(SIZE) --fit \
+	  --frames $(if $(RENDER_FRAMES),$(RENDER_FRAMES),$(VIDEO_FRAMES)) \
+	  --out $(OUT)/renders/$* --video $@ --quiet
+
+$(OUT)/sheets/%.png: $(OUT)/logs/%.mcap
+	$(CLOTHSIM) render $< --shader all --frames=-1: --size 480x360 --fit --sheet --no-png \
+	  --out $(OUT)/sheets/$* --quiet
+	mv $(OUT)/sheets/$*/sheet.png $@ && rmdir $(OUT)/sheets/$* 2>/dev/null || true
+
 simulate: $(OUT)/logs/$(SCENE).mcap
 replay: $(OUT)/rrd/$(SCENE).rrd
+render: $(OUT)/renders/$(SCENE)/$(SHADER).mp4
+sheet: $(OUT)/sheets/$(SCENE).png
+
+DEMO_TARGETS := $(foreach s,$(SCENES),$(OUT)/rrd/$(s).rrd $(OUT)/renders/$(s)/$(SHADER_$(s)).mp4 $(OUT)/sheets/$(s).png)
+demo: $(STAMP)
+	$(MAKE) --no-print-directory $(DEMO_TARGETS)
+	@echo
+	@echo "logs (MCAP):     $(OUT)/logs/*.mcap        (clothsim info $(OUT)/logs/sphere.mcap)"
+	@echo "rerun:           $(OUT)/rrd/*.rrd          (.venv/bin/rerun $(OUT)/rrd/sphere.rrd)"
+	@echo "videos + PNGs:   $(OUT)/renders/SCENE/SHADER.mp4 and $(OUT)/renders/SCENE/SHADER/frame_*.png"
+	@echo "shader sheets:   $(OUT)/sheets/*.png"
+
+golden-images: $(STAMP)
+	$(PY) -m tests.make_golden_images
+
+chart: $(STAMP)
+	$(CLOTHSIM) study
 
 clean:
 	rm -rf $(OUT) bench/results.json study

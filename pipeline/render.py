@@ -130,6 +130,11 @@ def parse_frames(text: str | None, frame_count: int, log_path: Path) -> range:
         raise UserError(f"--frames: expected A, A:B or A:B:STEP with whole numbers, got {text!r}") from None
     if step < 1:
         raise UserError(f"--frames: the step must be at least 1, got {step}")
+    if start < 0:  # negatives count from the end, as in Python: -1 is the last frame
+        start += frame_count
+        stop = start + 1 if len(parts) == 1 else stop
+    if stop < 0:
+        stop += frame_count
     if not 0 <= start <= last:
         raise UserError(f"--frames {text}: frame {start} is outside the log ({log_path} has frames 0..{last})")
     if not start < stop <= frame_count:
