@@ -1,0 +1,44 @@
+"""Sweep speed-up: the same 4 variants of pinned2 (50x50, ks 1 000 to 10 000) on 1 local worker and on 2,
+simulated from scratch (--force) and rendered, wall time of the whole `clothsim sweep` command, worker start-up
+included. The bar is 2 workers >= 1.6x faster than 1; on a shared machine the best of the repetitions counts."""
+from __future__ import annotations
+
+import contextlib
+import io
+import tempfile
+import time
+from pathlib import Path
+
+BAR = 1.6
+VARIANTS = "cloth.ks=1000,2000,5000,10000"
+
+
+def _sweep_seconds(workers: int, frame: int, out: Path) -> float:
+    from pipeline.cli import main
+    argv = ["sweep", "pinned2", "--vary", VARIANTS, "--frame", str(frame), "--size", "160x120",
+            "--workers", str(workers), "--out", str(out), "--force", "--quiet"]
+    started = time.perf_counter()
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = main(argv)
+    if code != 0:
+        raise RuntimeError(f"clothsim {' '.join(argv)} exited {code}")
+    return time.perf_counter() - started
+
+
+def run(quick: bool = False) -> dict:
+    frame = 45 if quick else 90
+    repeats = 1 if quick else 2
+    times = {1: [], 2: []}
+    with tempfile.TemporaryDirectory(prefix="clothsim-bench-sweep-") as tmp:
+        for r in range(repeats):  # interleaved, so a burst of load from elsewhere hits both
+            for workers in (1, 2):
+                times[workers].append(_sweep_seconds(workers, frame, Path(tmp) / f"w{workers}-{r}"))
+    one, two = min(times[1]), min(times[2])
+    speedup = one / two
+    pairs = [round(a / b, 2) for a, b in zip(times[1], times[2])]  # each repetition's own ratio shows the noise
+    print(f"sweep 4 x pinned2 50x50, {frame + 1} frames: 1 worker {one:.1f} s, 2 workers {two:.1f} s "
+          f"-> {speedup:.2f}x (bar {BAR}x{'' if speedup >= BAR else ', NOT met'}; per repetition {pairs})", flush=True)
+    return {"variants": 4, "frames": frame + 1, "grid": "50x50", "wall_1_worker_s": round(one, 2),
+            "wall_2_workers_s": round(two, 2), "all_1_worker_s": [round(t, 2) for t in times[1]],
+            "all_2_workers_s": [round(t, 2) for t in times[2]], "speedup": round(speedup, 2), "speedup_per_repetition": pairs, "bar": BAR,
+            "meets_bar": speedup >= BAR}

@@ -1,0 +1,97 @@
+"""Where a sweep's tasks run: spawned local worker processes, or an existing Dask distributed scheduler.
+
+Both give the same four calls (submit, completed, interrupt, close) over futures with .result(); a task is a
+plain dict and its result a plain dict, so either can carry it."""
+from __future__ import annotations
+
+import os
+import signal
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+
+from pipeline.errors import EXIT_FAILURE, UserError
+from pipeline.sweep_worker import init_local_worker, run_task
+
+DASK_SCHEME = "dask://"
+
+
+class LocalExecutor:
+    """Spawned, not forked: an EGL context (and numba's threads) do not survive a fork."""
+    shares_files = True
+
+    def __init__(self, workers: int, threads: int):
+        self.workers, self.threads = workers, threads
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
+                                        initializer=init_local_worker, initargs=(threads,))
+
+    def submit(self, task: dict):
+        return self.pool.submit(run_task, task)
+
+    def completed(self, futures):
+        return as_completed(futures)
+
+    def interrupt(self, futures) -> None:
+        """Drop the queued tasks and ask the running ones to stop at their next frame."""
+        for future in futures:
+            future.cancel()
+        for pid in list(getattr(self.pool, "_processes", None) or {}):  # only this pool's own workers
+            try:
+                os.kill(pid, signal.SIGINT)
+            except (ProcessLookupError, PermissionError):
+                pass
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Each task is one Dask task on an existing cluster; the cluster is the user's and stays up."""
+
+    def __init__(self, address: str, shares_files: bool):
+        try:
+            from distributed import Client
+        except ImportError:
+            raise UserError("--executor dask://...: the dask distributed package is not installed",
+                            code=EXIT_FAILURE) from None
+        self.address = address
+        self.shares_files = shares_files
+        try:
+            self.client = Client(address, timeout="5s")
+        except (OSError, TimeoutError) as exc:
+            raise UserError(f"--executor {address}: cannot reach the Dask scheduler: {exc}", code=EXIT_FAILURE) \
+                from None
+
+    def submit(self, task: dict):
+        return self.client.submit(run_task, task, pure=False, key=f"clothsim-sweep-{task['log_name']}")
+
+    def completed(self, futures):
+        from distributed import as_completed as dask_as_completed
+        return dask_as_completed(futures)
+
+    def interrupt(self, futures) -> None:
+        self.client.cancel(list(futures))
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def dask_address(text: str) -> str:
+    """dask://HOST:PORT -> tcp://HOST:PORT; other schemes Dask knows (tcp://, tls://) pass through."""
+    if text.startswith(DASK_SCHEME):
+        rest = text[len(DASK_SCHEME):]
+        if not rest:
+            raise UserError("--executor dask://: expected dask://HOST:PORT")
+        return rest if "://" in rest else f"tcp://{rest}"
+    return text
+
+
+def make_executor(spec: str | None, workers: int | None, shares_store: bool):
+    if spec in (None, "", "local"):
+        cores = os.cpu_count() or 1
+        workers = workers or cores
+        if workers < 1:
+            raise UserError(f"--workers: must be at least 1, got {workers}")
+        return LocalExecutor(workers, threads=max(1, cores // workers))
+    if spec.startswith(DASK_SCHEME) or spec.startswith(("tcp://", "tls://")):
+        return DaskExecutor(dask_address(spec), shares_files=shares_store)
+    raise UserError(f"--executor {spec}: expected local or dask://HOST:PORT")
