@@ -9,6 +9,7 @@ from sim import grid
 from sim.kernels.springs import DIRECTIONS
 
 SELF_COLLISION_MODES = ("off", "reference", "neighbours")
+REFERENCE_SUBSTEPS = 30  # the step a scene's damping percent refers to when simulation_steps is "auto"
 
 
 @dataclass(frozen=True, eq=False)
@@ -21,7 +22,7 @@ class Model:
     mass: float  # every point mass weighs the same
     pinned: np.ndarray  # (N,) bool
     gravity: np.ndarray  # (3,) m/s^2
-    damping: float  # fraction of velocity lost per substep (scene percent / 100)
+    damping: float  # fraction of velocity lost per substep (scene percent / 100 at the scene's own step)
     frames_per_sec: float
     substeps: int
     # Springs in creation order. All of them take part in the stretch limit; only enabled kinds exert force.
@@ -68,9 +69,27 @@ def _direction_rest(pairs, kinds, rest, nw, nh):
     return out
 
 
+def substep_damping(percent: float, scene_substeps: int, substeps: int) -> float:
+    """The scene's damping percent is per substep at its own step; as a rate c = percent/100 * fps *
+    scene_substeps it gives c * dt per substep at any other step, so every step targets the same continuous
+    model. At the scene's own step it is exactly percent / 100 (verlet stays bit-for-bit the reference)."""
+    fraction = percent / 100.0
+    if substeps == scene_substeps:
+        return fraction
+    return min(fraction * scene_substeps / substeps, 1.0)
+
+
 def build_model(scene: dict, substeps: int | None = None) -> Model:
-    """Build the static model of a validated, normalised scene dict (see schemas.scene)."""
+    """Build the static model of a validated, normalised scene dict (see schemas.scene). `substeps` overrides
+    the scene's simulation_steps (and must be given when that is "auto": see sim.stability)."""
     cloth, settings = scene["cloth"], scene["simulation"]
+    scene_substeps = settings["simulation_steps"]
+    if scene_substeps == "auto":
+        if substeps is None:
+            raise ValueError('simulation.simulation_steps is "auto": choose the substeps first (sim.stability)')
+        scene_substeps = REFERENCE_SUBSTEPS
+    scene_substeps = int(scene_substeps)
+    substeps = scene_substeps if substeps is None else int(substeps)
     nw, nh = int(cloth["num_width_points"]), int(cloth["num_height_points"])
     width, height = float(cloth["width"]), float(cloth["height"])
     positions = grid.grid_positions(width, height, nw, nh, cloth["orientation"], settings["seed"])
@@ -108,9 +127,9 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
         mass=width * height * float(cloth["density"]) / nw / nh,
         pinned=pinned,
         gravity=np.asarray(settings["gravity"], dtype=np.float64),
-        damping=float(cloth["damping"]) / 100.0,
+        damping=substep_damping(float(cloth["damping"]), scene_substeps, substeps),
         frames_per_sec=float(settings["frames_per_sec"]),
-        substeps=int(substeps if substeps is not None else settings["simulation_steps"]),
+        substeps=substeps,
         springs=pairs, spring_kinds=kinds, rest_lengths=rest, spring_ks=spring_ks,
         enabled_kinds=tuple(grid.KIND_NAMES[k] for k in range(3) if enabled[k]),
         direction_rest=_direction_rest(pairs, kinds, rest, nw, nh),

@@ -57,6 +57,17 @@ class Simulator:
         self.state, self._scratch = self._scratch, self.state
         self.substeps_done += 1
 
+    def advance(self, count: int) -> None:
+        """`count` substeps; in one compiled call where the integrator offers one (`advance`)."""
+        run = getattr(self.integrator, "advance", None)
+        if run is None:
+            for _ in range(count):
+                self.substep()
+            return
+        if run(self.state, self._scratch, self.model.dt, count):
+            self.state, self._scratch = self._scratch, self.state
+        self.substeps_done += count
+
     def _frame(self, index: int, wall: float) -> Frame:
         m, s = self.model, self.state
         sim_time = index / m.frames_per_sec
@@ -83,6 +94,5 @@ class Simulator:
         yield self._frame(0, 0.0)
         for index in range(1, count):
             start = time.perf_counter()
-            for _ in range(self.model.substeps):
-                self.substep()
+            self.advance(self.model.substeps)
             yield self._frame(index, time.perf_counter() - start)

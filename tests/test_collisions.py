@@ -158,7 +158,7 @@ def test_self_collision_off_costs_nothing_and_changes_the_result():
     on = build_model(reference_scene("selfCollision", *base))
     off = build_model(reference_scene("selfCollision", *base, "simulation.self_collision=false"))
     sim_off = Simulator(off)
-    assert not hasattr(sim_off.integrator.corrections, "_cells")  # no hash memory, no hash work
+    assert sim_off.integrator.corrections.hash is None  # no hash memory, no hash work
     a = [f.positions.copy() for f in Simulator(on).frames(90)][-1]
     b = [f.positions.copy() for f in sim_off.frames(90)][-1]
     assert not np.allclose(a, b)

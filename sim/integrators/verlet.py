@@ -1,23 +1,34 @@
 """The reference's explicit, damped Verlet integrator."""
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from sim.corrections import Corrections
-from sim.kernels.springs import DIRECTIONS, direction_forces, to_planes, verlet_stencil
+from sim.corrections import Corrections, SelfCollisionTables
+from sim.kernels.springs import forces_verlet_parallel, forces_verlet_serial, padded_rest
+from sim.kernels.springs import scratch as springs_scratch
+from sim.kernels.substeps import verlet_substeps
+
+# Below this many masses one thread wins: a parallel launch costs microseconds, and on a shared machine the
+# second core may be busy, which stalls every launch until the scheduler frees it.
+PARALLEL_MIN_MASSES = 96 * 96
 
 
 class VerletIntegrator:
     name = "verlet"
 
-    def __init__(self, model, stretch_limit: bool = True):
+    def __init__(self, model, stretch_limit: bool = True, parallel: bool | None = None):
         self.model = model
         self.corrections = Corrections(model, stretch_limit)
         nw, nh = model.num_width_points, model.num_height_points
-        self._planes = np.zeros((3, nh, nw))
-        self._force = np.zeros((len(DIRECTIONS), 3, nh, nw))
-        self._total = np.zeros((3, nh, nw))
+        self.parallel = model.num_masses >= PARALLEL_MIN_MASSES if parallel is None else bool(parallel)
+        chunks = max(1, min(nh // 8, numba.get_num_threads())) if self.parallel else 1
+        self._planes, self._springs, self._forces = springs_scratch(nw, nh, chunks)  # margins stay 0
+        self._rest = padded_rest(model.direction_rest, model.direction_ks)
+        self._ks = np.ascontiguousarray(model.direction_ks, dtype=np.float64)
         self._external = model.mass * model.gravity  # gravity is the only external force
+        self._kernel = forces_verlet_parallel if self.parallel else forces_verlet_serial
+        self._no_hash = SelfCollisionTables(1)
 
     @property
     def counters(self) -> np.ndarray:
@@ -26,9 +37,34 @@ class VerletIntegrator:
     def step(self, state_in, state_out, dt: float) -> None:
         """One substep: forces, Verlet into state_out, then self-collision, objects, stretch limit."""
         m = self.model
-        to_planes(state_in.positions, m.num_width_points, m.num_height_points, self._planes)
-        direction_forces(self._planes, m.direction_active, m.direction_rest, m.direction_ks, self._force)
-        verlet_stencil(state_in.positions, state_in.last_positions, m.pinned, self._external, self._force,
-                       m.direction_active, m.mass, 1.0 - m.damping, dt, self._total,
-                       state_out.positions, state_out.last_positions)
+        self._kernel(state_in.positions, state_in.last_positions, m.pinned, self._planes, self._rest, self._ks,
+                     self._external, m.mass, 1.0 - m.damping, dt, self._springs, self._forces, state_out.positions,
+                     state_out.last_positions)
         self.corrections.apply(state_out)
+
+    def advance(self, state, scratch, dt: float, count: int) -> bool:
+        """`count` substeps, bit-identical to `count` calls of step; on one thread in one compiled call,
+        ping-ponging between state and scratch. Returns True when the result is in scratch."""
+        if self.parallel:  # big grids: the per-call dispatch is negligible next to the work
+            for _ in range(count):
+                self.step(state, scratch, dt)
+                state, scratch = scratch, state
+            return count % 2 == 1
+        m, c = self.model, self.corrections
+        h = c.hash
+        if h is None:  # typed placeholders: the kernel is skipped
+            h = self._no_hash
+        last_moved = np.array([h.last_moved], dtype=np.int64)
+        last_corrected = np.array([c.last_corrected], dtype=np.int64)
+        in_scratch = verlet_substeps(
+            count, state.positions, state.last_positions, scratch.positions, scratch.last_positions,
+            m.pinned, self._planes, self._rest, self._ks, self._external, m.mass, 1.0 - m.damping, dt, self._springs,
+            self._forces,
+            c.hash is not None, m.self_collision == "neighbours", m.hash_box, m.thickness, float(m.substeps),
+            h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.position, h.flagged, h.dirty, last_moved,
+            c.has_objects, m.planes, m.spheres, c._contacts,
+            c.stretch_limit, c.stretch, last_corrected,
+            c.counters)
+        h.last_moved = int(last_moved[0])
+        c.last_corrected = int(last_corrected[0])
+        return in_scratch

@@ -1,15 +1,16 @@
-"""Sphere and plane collisions of the reference, per mass and independent, so parallel."""
+"""Sphere and plane collisions of the reference, per mass and independent. One thread: a few flops per mass,
+cheaper than a parallel launch at the reference sizes, and callable from a fused substep loop."""
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 SURFACE_OFFSET = 1e-4  # a plane pushes a crossing mass this far back to the side it came from
 
 
-@njit(parallel=True, cache=True, fastmath=False)
+@njit(cache=True, fastmath=False)
 def collide_objects(x, x_last, pinned, planes, spheres, contacts):
     """Planes first, then spheres (the reference's order). contacts[i] = 1 if mass i was moved."""
     n = x.shape[0]
-    for i in prange(n):
+    for i in range(n):
         contacts[i] = 0
         if pinned[i]:
             continue

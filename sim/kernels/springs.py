@@ -1,10 +1,13 @@
-"""Hooke springs and the damped Verlet update as grid stencils.
+"""Hooke springs and the damped Verlet update as a sweep over grid rows.
 
-Every spring of a kind links a mass to the partner at one fixed grid offset, so a kind's springs form a
-2-D array over the grid. Two parallel passes over rows, with contiguous inner loops the compiler vectorises:
-  1. each direction's spring force, F = ks (|d| - rest) d / |d| with d = x_owner - x_partner;
-  2. per mass, gravity minus the forces of the springs it owns plus those of the springs it is partner of,
-     then the Verlet step into a separate output state (no write races, state_in intact).
+Every spring of a kind links a mass to the partner at one fixed grid offset, so each mass has at most twelve
+springs at known offsets: six it owns (created when the reference visits it) and six owned by the masses one
+or two rows below or to the right. Positions are copied into coordinate planes padded by two cells on every
+side, and rest lengths into padded per-direction grids that are 0 where no spring (or a disabled kind) is.
+The sweep computes each spring once, for a row of owners at a time (branch-free, vectorised), into a rolling
+buffer of three rows; once the owners two rows on are done, a row's total forces are summed (in the
+solver's fixed order, see sum_row) and its Verlet step taken. Blocks of rows are
+independent given the planes, so they run on one thread or several with the same result.
 """
 import numpy as np
 from numba import njit, prange
@@ -12,80 +15,152 @@ from numba import njit, prange
 # (dx, dy) from owner to partner, in the reference's creation order per mass:
 # structural left, structural above, shearing upper-left, shearing upper-right, bending two left, two above.
 DIRECTIONS = np.array([(-1, 0), (0, -1), (-1, -1), (1, -1), (-2, 0), (0, -2)], dtype=np.int64)
+PAD = 2  # the longest spring reaches two cells
 
 
-@njit(parallel=True, cache=True)
-def to_planes(x, nw, nh, planes):
-    """(N, 3) positions -> planes[c, y, x], so a grid row of one coordinate is contiguous."""
-    for j in prange(nh):
-        for i in range(nw):
-            k = j * nw + i
-            planes[0, j, i] = x[k, 0]
-            planes[1, j, i] = x[k, 1]
-            planes[2, j, i] = x[k, 2]
+def padded_rest(direction_rest, direction_ks):
+    """(6, nh, nw) rest lengths -> (6, nh + 4, nw + 4), zero in the margin and for springless kinds."""
+    d, nh, nw = direction_rest.shape
+    out = np.zeros((d, nh + 2 * PAD, nw + 2 * PAD))
+    out[:, PAD:PAD + nh, PAD:PAD + nw] = direction_rest * (np.asarray(direction_ks) > 0)[:, None, None]
+    return out
 
 
-@njit(parallel=True, cache=True)
-def _direction_rows(p, rest, k, ox, oy, out):
-    """One direction's forces over the grid, as one vectorised sweep with no branch: a mass with no spring
-    this way has rest = 0 and gets exactly zero, whatever its clamped partner index points at.
-    (Numba drops negative-index checks only for a loop from a literal 0; prange's index is unsigned.)"""
-    nh, nw = p.shape[1], p.shape[2]
-    for j in prange(nh):
-        jb = max(np.int64(j) + oy, 0)
-        for i in range(nw):
-            ib = min(max(i + ox, 0), nw - 1)
-            dx = p[0, j, i] - p[0, jb, ib]
-            dy = p[1, j, i] - p[1, jb, ib]
-            dz = p[2, j, i] - p[2, jb, ib]
-            length = np.sqrt(dx * dx + dy * dy + dz * dz)
-            r = rest[j, i]
-            f = k * (length - r) / length if r > 0.0 else 0.0
-            out[0, j, i] = f * dx
-            out[1, j, i] = f * dy
-            out[2, j, i] = f * dz
+@njit(cache=True, error_model="numpy")
+def to_planes_row(x, nw, j, planes):
+    """Row j of (N, 3) positions into the padded coordinate planes[c, j + 2, 2:nw + 2]."""
+    jr = j + PAD
+    base = j * nw
+    for i in range(nw):
+        planes[0, jr, i + PAD] = x[base + i, 0]
+        planes[1, jr, i + PAD] = x[base + i, 1]
+        planes[2, jr, i + PAD] = x[base + i, 2]
 
 
-def direction_forces(p, active, rest, ks, force):
-    """force[d, c, y, x] = spring force of the direction-d spring owned by mass (x, y); 0 where none."""
+@njit(cache=True, error_model="numpy")
+def _hooke(px, py, pz, qx, qy, qz, rest, ks):
+    """The force ks (|d| - rest) d / |d|, d = p - q, of one spring on its partner; 0 where rest is 0."""
+    dx = px - qx
+    dy = py - qy
+    dz = pz - qz
+    length = np.sqrt(dx * dx + dy * dy + dz * dz)
+    f = ks * (length - rest) / length if rest > 0.0 else 0.0
+    return f * dx, f * dy, f * dz
+
+
+@njit(cache=True, error_model="numpy")
+def spring_row(p, rest, ks, j, nw, out):
+    """out[d, c, i + 2] = force on the partner of the direction-d spring owned by mass (i, j) (minus it on the
+    owner); 0 where there is none, and for rows j >= nh, whose padded rest lengths are 0. One loop per
+    direction: few arrays per loop body, so each vectorises."""
+    r = j + PAD
     for d in range(DIRECTIONS.shape[0]):
-        if active[d]:
-            _direction_rows(p, rest[d], ks[d], DIRECTIONS[d, 0], DIRECTIONS[d, 1], force[d])
-
-
-@njit(parallel=True, cache=True)
-def verlet_stencil(x, x_last, pinned, external, force, active, mass, keep, dt, total, x_out, x_last_out):
-    """Sum each mass's forces from the direction arrays and take a damped Verlet step:
-    x' = x + keep (x - x_last) + f / m * dt * dt (the reference's order of operations).
-    A mass feels minus the force of each spring it owns and plus that of each spring it is partner of.
-    total[c, y, x] is scratch for the summed force; rows are summed in contiguous, vectorised sweeps."""
-    nh, nw = force.shape[2], force.shape[3]
-    for j in prange(nh):
-        jj = np.int64(j)
-        for c in range(3):
-            for i in range(nw):
-                total[c, j, i] = external[c]
-            for d in range(DIRECTIONS.shape[0]):
-                if not active[d]:
-                    continue
-                ox, oy = DIRECTIONS[d, 0], DIRECTIONS[d, 1]
-                jo = jj - oy  # the owners whose partner sits in row j
-                row_ok = jo < nh
-                jo = min(jo, nh - 1)
-                for i in range(nw):
-                    io = i - ox
-                    ok = row_ok & (io >= 0) & (io < nw)
-                    io = min(max(io, 0), nw - 1)
-                    partner_term = force[d, c, jo, io] if ok else 0.0
-                    total[c, j, i] += partner_term - force[d, c, j, i]
+        dx, dy = DIRECTIONS[d, 0], DIRECTIONS[d, 1]
+        k = ks[d]
+        own_x, own_y, own_z = p[0, r], p[1, r], p[2, r]
+        far_x, far_y, far_z = p[0, r + dy, PAD + dx:], p[1, r + dy, PAD + dx:], p[2, r + dy, PAD + dx:]
+        rest_row = rest[d, r]
+        fx_, fy_, fz_ = out[d, 0, PAD:], out[d, 1, PAD:], out[d, 2, PAD:]
         for i in range(nw):
-            k = jj * nw + i
-            if pinned[k]:
-                for c in range(3):
-                    x_out[k, c] = x[k, c]
-                    x_last_out[k, c] = x_last[k, c]
-            else:
-                for c in range(3):
-                    xc = x[k, c]
-                    x_out[k, c] = xc + keep * (xc - x_last[k, c]) + total[c, j, i] / mass * dt * dt
-                    x_last_out[k, c] = xc
+            c = i + PAD
+            fx, fy, fz = _hooke(own_x[c], own_y[c], own_z[c], far_x[i], far_y[i], far_z[i], rest_row[c], k)
+            fx_[i], fy_[i], fz_[i] = fx, fy, fz
+
+
+@njit(cache=True, error_model="numpy")
+def sum_row(row0, row1, row2, external, nw, acc):
+    """acc[c, i] = the total force on mass (i, j), the rows holding spring_row of owner rows j, j + 1, j + 2:
+    gravity, then per direction the spring of that direction ending here minus the one it owns, in
+    DIRECTIONS order (the solver's summation order since its first version: the golden logs hold it bit for
+    bit). The partner-side owners: (x+1, y), (x, y+1), (x+1, y+1), (x-1, y+1), (x+2, y), (x, y+2)."""
+    for c in range(3):
+        g = external[c]
+        o0, o1, o2, o3, o4, o5 = row0[0, c, PAD:], row0[1, c, PAD:], row0[2, c, PAD:], row0[3, c, PAD:], \
+            row0[4, c, PAD:], row0[5, c, PAD:]
+        e0, e4 = row0[0, c, PAD + 1:], row0[4, c, PAD + 2:]
+        e1, e2, e3 = row1[1, c, PAD:], row1[2, c, PAD + 1:], row1[3, c, PAD - 1:]
+        e5 = row2[5, c, PAD:]
+        out = acc[c]
+        for i in range(nw):
+            out[i] = (((((g + (e0[i] - o0[i])) + (e1[i] - o1[i])) + (e2[i] - o2[i])) + (e3[i] - o3[i]))
+                      + (e4[i] - o4[i])) + (e5[i] - o5[i])
+
+
+@njit(cache=True, error_model="numpy")
+def verlet_row(p, j, nw, acc, mass, keep, dt, x_last, pinned, x_out, x_last_out):
+    """The damped Verlet step of row j, x' = x + keep (x - x_last) + f / m * dt * dt; pinned masses stay."""
+    r = j + PAD
+    base = j * nw
+    for i in range(nw):
+        c = i + PAD
+        k = base + i
+        for d in range(3):
+            xc = p[d, r, c]
+            xl = x_last[k, d]
+            moved = xc + keep * (xc - xl) + acc[d, i] / mass * dt * dt
+            pin = pinned[k]
+            x_out[k, d] = xc if pin else moved
+            x_last_out[k, d] = xl if pin else xc
+
+
+@njit(cache=True, error_model="numpy")
+def forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, j0, j1, springs_buf, acc,
+                       x_out, x_last_out):
+    """Rows j0..j1-1: each spring once, into a rolling buffer of three owner rows (springs_buf, (3, 6, 3,
+    nw + 4), margins 0), then each row's sum and Verlet step. The planes p must hold every row."""
+    nw = p.shape[2] - 2 * PAD
+    spring_row(p, rest, ks, j0, nw, springs_buf[j0 % 3])
+    spring_row(p, rest, ks, j0 + 1, nw, springs_buf[(j0 + 1) % 3])
+    for j in range(j0, j1):
+        spring_row(p, rest, ks, j + 2, nw, springs_buf[(j + 2) % 3])
+        sum_row(springs_buf[j % 3], springs_buf[(j + 1) % 3], springs_buf[(j + 2) % 3], external, nw, acc)
+        verlet_row(p, j, nw, acc, mass, keep, dt, x_last, pinned, x_out, x_last_out)
+
+
+@njit(cache=True, error_model="numpy")
+def spring_forces(x, p, rest, ks, external, springs_buf, out):
+    """out[j, c, i]: the total force on every mass (the pipeline of forces_verlet_rows without the step)."""
+    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
+    for j in range(nh):
+        to_planes_row(x, nw, j, p)
+    spring_row(p, rest, ks, 0, nw, springs_buf[0])
+    spring_row(p, rest, ks, 1, nw, springs_buf[1])
+    for j in range(nh):
+        spring_row(p, rest, ks, j + 2, nw, springs_buf[(j + 2) % 3])
+        sum_row(springs_buf[j % 3], springs_buf[(j + 1) % 3], springs_buf[(j + 2) % 3], external, nw, out[j])
+
+
+def scratch(nw: int, nh: int, chunks: int):
+    """(planes, springs_buf, acc) for the drivers below, with chunks row blocks (1 for the serial one)."""
+    return (np.zeros((3, nh + 2 * PAD, nw + 2 * PAD)), np.zeros((chunks, 3, DIRECTIONS.shape[0], 3, nw + 2 * PAD)),
+            np.zeros((chunks, 3, nw)))
+
+
+@njit(cache=True, error_model="numpy")
+def forces_verlet_serial(x, x_last, pinned, p, rest, ks, external, mass, keep, dt, springs_buf, acc, x_out,
+                         x_last_out):
+    """Forces and Verlet of the whole grid on one thread (small grids: no launch cost, no waiting on a
+    second core another process may hold). p, springs_buf, acc: scratch from scratch(nw, nh, 1)."""
+    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
+    for j in range(nh):
+        to_planes_row(x, nw, j, p)
+    forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, 0, nh, springs_buf[0], acc[0],
+                       x_out, x_last_out)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def forces_verlet_parallel(x, x_last, pinned, p, rest, ks, external, mass, keep, dt, springs_buf, acc, x_out,
+                           x_last_out):
+    """The same over blocks of rows, one per thread (each recomputes the two owner rows below its block),
+    in two launches: every row's planes exist before any force. The same result as the serial one."""
+    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
+    for j in prange(nh):
+        to_planes_row(x, nw, np.int64(j), p)
+    chunks = springs_buf.shape[0]
+    for b in prange(chunks):
+        block = np.int64(b)
+        j0 = block * nh // chunks
+        j1 = (block + 1) * nh // chunks
+        if j1 > j0:
+            forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, j0, j1, springs_buf[block],
+                               acc[block], x_out, x_last_out)
