@@ -19,6 +19,8 @@ FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
 
 .PHONY: all demo test test-fast bench chart golden golden-images proto venv egl clean help simulate replay render sheet
 all: demo
+# logs and recordings are products, not intermediates: never delete them after a chained build
+.SECONDARY:
 .SECONDEXPANSION:
 
 help:
@@ -109,6 +111,7 @@ golden-images: $(STAMP)
 
 chart: $(STAMP)
 	$(CLOTHSIM) study
+	cp study/error_vs_cost.png study/stability_map.png docs/images/
 
 clean:
 	rm -rf $(OUT) bench/results.json study
