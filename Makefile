@@ -79,16 +79,21 @@ SHADER_pinned4 := normal
 SHADER_sphere := mirror
 SHADER_plane := texture
 SHADER_selfCollision := phong
+# and a camera that shows it: cloths that end up lying down are seen from 40 degrees above
+CAMERA_plane := --camera-phi 50
+CAMERA_selfCollision := --camera-phi 50
+CAMERA_sphere := --camera-phi 70
+CAMERA ?=
 RENDER_FRAMES ?=
 VIDEO_FRAMES := ::3
 
 $(OUT)/renders/%.mp4: $(OUT)/logs/$$(firstword $$(subst /, ,$$*)).mcap
-	$(CLOTHSIM) render $< --shader $(notdir $*) --size $(SIZE) --fit \
+	$(CLOTHSIM) render $< --shader $(notdir $*) --size $(SIZE) --fit $(or $(CAMERA),$(CAMERA_$(firstword $(subst /, ,$*)))) \
 	  --frames $(if $(RENDER_FRAMES),$(RENDER_FRAMES),$(VIDEO_FRAMES)) \
 	  --out $(OUT)/renders/$* --video $@ --quiet
 
 $(OUT)/sheets/%.png: $(OUT)/logs/%.mcap
-	$(CLOTHSIM) render $< --shader all --frames=-1: --size 480x360 --fit --sheet --no-png \
+	$(CLOTHSIM) render $< --shader all --frames=-1: --size 480x360 --fit $(or $(CAMERA),$(CAMERA_$*)) --sheet --no-png \
 	  --out $(OUT)/sheets/$* --quiet
 	mv $(OUT)/sheets/$*/sheet.png $@ && rmdir $(OUT)/sheets/$* 2>/dev/null || true
 
