@@ -44,3 +44,17 @@ def reference_dir() -> Path:
     if not REFERENCE.is_dir():
         pytest.skip(f"reference data not found at {REFERENCE}")
     return REFERENCE
+
+
+def pinned_grid(points: int, ks: float, *extra: str) -> dict:
+    """pinned2 shrunk to points x points (its two pins on the new corners), at ks, self-collision off."""
+    return reference_scene("pinned2", f"cloth.num_width_points={points}", f"cloth.num_height_points={points}",
+                           f"cloth.pinned=[[0,0],[{points - 1},0]]", f"cloth.ks={ks}",
+                           "simulation.self_collision=false", *extra)
+
+
+def at_step(scene: dict, dt: float) -> dict:
+    """The scene with one substep per frame of length dt."""
+    out = dict(scene)
+    out["simulation"] = dict(scene["simulation"], frames_per_sec=1.0 / dt, simulation_steps=1)
+    return out

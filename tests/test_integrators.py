@@ -3,25 +3,16 @@ the explicit limit, and show their known failures (implicit damps, xpbd with few
 import numpy as np
 import pytest
 
-from schemas.scene import load_scene
 from sim import SimulationDiverged, Simulator, build_model
 from sim.simulator import escape_radius
 from sim.energy import total_energy
 from sim.integrators import INTEGRATORS, make_integrator
 from sim.stability import critical_step
+from tests.conftest import at_step, pinned_grid
 
 
 def small_scene(points=10, ks=5e3, *extra):
-    scene, _ = load_scene("pinned2", [f"cloth.num_width_points={points}", f"cloth.num_height_points={points}",
-                                      f"cloth.pinned=[[0,0],[{points - 1},0]]", f"cloth.ks={ks}",
-                                      "simulation.self_collision=false", *extra])
-    return scene
-
-
-def at_step(scene, dt):
-    out = dict(scene)
-    out["simulation"] = dict(scene["simulation"], frames_per_sec=1.0 / dt, simulation_steps=1)
-    return out
+    return pinned_grid(points, ks, *extra)
 
 
 def final_positions(scene, integrator, substeps, frames, **options):

@@ -12,20 +12,11 @@ from sim import SimulationDiverged, Simulator, build_model
 from sim.kernels.implicit import hessian_product, spring_forces_and_blocks
 from sim.stability import (choose_substeps, critical_step, largest_stiffness_eigenvalue,
                            min_stable_substeps)
+from tests.conftest import at_step, pinned_grid
 
 
 def small_scene(points=16, ks=5e4, *extra):
-    scene, _ = load_scene("pinned2", [f"cloth.num_width_points={points}", f"cloth.num_height_points={points}",
-                                      f"cloth.pinned=[[0,0],[{points - 1},0]]", f"cloth.ks={ks}",
-                                      "simulation.self_collision=false", *extra])
-    return scene
-
-
-def at_step(scene, dt):
-    """The scene with one substep per frame of length dt."""
-    out = dict(scene)
-    out["simulation"] = dict(scene["simulation"], frames_per_sec=1.0 / dt, simulation_steps=1)
-    return out
+    return pinned_grid(points, ks, *extra)
 
 
 def test_prediction_is_the_largest_eigenvalue_of_the_stiffness():
