@@ -163,8 +163,8 @@ def parse_choice_list(text: str, option: str, choices, allow_all: bool = True) -
         return tuple(choices)
     unknown = [n for n in names if n not in choices]
     if unknown or not names:
-        raise UserError(f"{option}: unknown {unknown[0] if unknown else 'empty'} {option.strip('-')!r}; "
-                        f"choose from {', '.join(choices)}{' or all' if allow_all else ''}")
+        what = f"unknown {option.strip('-')} {unknown[0]!r}" if unknown else "empty list"
+        raise UserError(f"{option}: {what}; choose from {', '.join(choices)}{' or all' if allow_all else ''}")
     return tuple(dict.fromkeys(names))
 
 

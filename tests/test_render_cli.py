@@ -106,7 +106,7 @@ def test_wireframe_shows_only_the_springs_asked_for(tmp_path):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--shader", "toon"], "--shader: unknown toon"),
+    (["--shader", "toon"], "--shader: unknown shader 'toon'"),
     (["--size", "64by48"], "--size"),
     (["--size", "0x48"], "--size"),
     (["--frames", "0:100"], "frames 0..74"),
