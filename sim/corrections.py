@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.kernels import constraint
 from sim.kernels.collisions import collide_objects
 from sim.kernels.constraint import MAX_STRETCH, stretch_pass, stretch_tables
 from sim.kernels.self_collision import build_hash, screen_worthwhile, self_collide, table_size
@@ -45,7 +44,7 @@ class Corrections:
         self.hash = SelfCollisionTables(n) if model.self_collision != "off" else None
         self.stretch = stretch_tables(model.springs, model.rest_lengths, model.pinned, model.num_width_points,
                                       DIRECTIONS, MAX_STRETCH)
-        self.last_corrected = 0  # springs the last substep's pass corrected: whether to screen the next one
+        self.last_corrected = 0  # springs the last substep's pass corrected
 
     def self_collide(self, x) -> int:
         m, h = self.model, self.hash
@@ -56,8 +55,7 @@ class Corrections:
         return h.last_moved
 
     def limit_stretch(self, x) -> int:
-        screen = constraint.screen_worthwhile(self.stretch.pairs.shape[0], self.last_corrected)
-        self.last_corrected = stretch_pass(x, self.model.pinned, self.stretch, screen)
+        self.last_corrected = stretch_pass(x, self.model.pinned, self.stretch, False)  # plain: see constraint.py
         return self.last_corrected
 
     def apply(self, state) -> None:

@@ -5,8 +5,10 @@ spring. It stays so, but most springs are within the limit and are only looked a
 6 * owner + direction (monotone in creation order), a screen marks the slots over the limit at the pass's
 starting positions in a per-mass bit mask, and the sequential walk visits only marked slots. When a spring
 moves a mass, every later spring at that mass is marked too, so a spring that is never visited had both ends
-untouched and was within the limit: skipping it is exactly what the reference does with it. When many springs
-need correcting the plain pass is cheaper, and the caller picks it (see screen_worthwhile): the same result.
+untouched and was within the limit: skipping it is exactly what the reference does with it. The plain pass
+(owner by owner, the owner's position held in registers) measured as fast as the screen with no spring over
+the limit and faster with any (at 50x50 and 128x128), so the solver runs it; the screened walk stays as an
+exact alternative (stretch_pass's `screen`), tested against it.
 """
 from typing import NamedTuple
 
@@ -26,9 +28,6 @@ class StretchTables(NamedTuple):
     pending: np.ndarray  # (N,) uint8 scratch: bit d of mass k marks slot 6k + d for a visit
     offsets: np.ndarray  # (6,) int64: partner index - owner index of each direction (all negative)
     screen2: np.ndarray  # (6, N) float64: limit2 by direction and owner, inf where no spring takes part
-    pairs: np.ndarray  # (S', 2) int32: the springs that take part (not both ends pinned), in creation order
-    pair_limit: np.ndarray  # (S',) float64
-    pair_limit2: np.ndarray  # (S',) float64
 
 
 def stretch_tables(springs, rest, pinned, num_width_points, directions, max_stretch=MAX_STRETCH):
@@ -58,15 +57,7 @@ def stretch_tables(springs, rest, pinned, num_width_points, directions, max_stre
     assert (offsets < 0).all()
     screen2 = np.where(table_partner >= 0, limit2, np.inf).reshape(n, SLOTS).T.copy()
     return StretchTables(table_partner, limit, limit2, np.cumsum(incident_start).astype(np.int32),
-                         slots[order].astype(np.int32), np.zeros(n, dtype=np.uint8), offsets, screen2,
-                         np.ascontiguousarray(springs[active], dtype=np.int32), limit[slot[active]],
-                         limit2[slot[active]])
-
-
-def screen_worthwhile(num_springs: int, last_corrected: int) -> bool:
-    """The screen and walk win while few springs need a correction (under 1 in 50 in the last substep);
-    with many, the walk's bookkeeping costs more than the plain pass it avoids. Both give the same result."""
-    return 50 * last_corrected < num_springs
+                         slots[order].astype(np.int32), np.zeros(n, dtype=np.uint8), offsets, screen2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -109,25 +100,42 @@ def _excess(ax, ay, az, bx, by, bz, limit, limit2, a_pinned, b_pinned):
 
 
 @njit(cache=True, error_model="numpy")
-def plain_pass(x, pinned, pairs, limit, limit2):
-    """Every spring that takes part, in creation order."""
+def plain_pass(x, pinned, partner, limit, limit2):
+    """Every spring that takes part, in creation order: owner by owner, in slot order. The owner's position
+    stays in registers across its springs (a correction updates them and x; its partners are earlier masses,
+    so no other spring moves it meanwhile), so a spring loads only its partner, and the pinned flags only when it needs a correction.
+    The slot tables are read as (N, 6) so that every index is provably non-negative (no wraparound code)."""
+    n = x.shape[0]
+    partner = partner.reshape((n, SLOTS))
+    limit = limit.reshape((n, SLOTS))
+    limit2 = limit2.reshape((n, SLOTS))
     corrected = 0
-    for s in range(pairs.shape[0]):
-        a, b = pairs[s, 0], pairs[s, 1]
-        pa, pb = pinned[a], pinned[b]
-        over, ux, uy, uz, step = _excess(x[a, 0], x[a, 1], x[a, 2], x[b, 0], x[b, 1], x[b, 2], limit[s], limit2[s],
-                                         pa, pb)
-        if not over:
-            continue
-        if not pa:
-            x[a, 0] -= ux * step
-            x[a, 1] -= uy * step
-            x[a, 2] -= uz * step
-        if not pb:
-            x[b, 0] += ux * step
-            x[b, 1] += uy * step
-            x[b, 2] += uz * step
-        corrected += 1
+    for a in range(n):
+        ax, ay, az = x[a, 0], x[a, 1], x[a, 2]
+        for d in range(SLOTS):
+            b = partner[a, d]
+            if b < 0:
+                continue
+            bx, by, bz = x[b, 0], x[b, 1], x[b, 2]
+            dx = ax - bx
+            dy = ay - by
+            dz = az - bz
+            if dx * dx + dy * dy + dz * dz <= limit2[a, d]:  # the common case, before _excess's arguments
+                continue
+            pa, pb = pinned[a], pinned[b]
+            over, ux, uy, uz, step = _excess(ax, ay, az, bx, by, bz, limit[a, d], limit2[a, d], pa, pb)
+            if not over:
+                continue
+            if not pa:
+                ax -= ux * step
+                ay -= uy * step
+                az -= uz * step
+                x[a, 0], x[a, 1], x[a, 2] = ax, ay, az
+            if not pb:
+                x[b, 0] = bx + ux * step
+                x[b, 1] = by + uy * step
+                x[b, 2] = bz + uz * step
+            corrected += 1
     return corrected
 
 
@@ -176,7 +184,7 @@ def stretch_pass(x, pinned, tables, screen):
     if screen:
         return screened_pass(x, pinned, tables.partner, tables.limit, tables.limit2, tables.incident_start,
                              tables.incident, tables.pending, tables.offsets, tables.screen2)
-    return plain_pass(x, pinned, tables.pairs, tables.pair_limit, tables.pair_limit2)
+    return plain_pass(x, pinned, tables.partner, tables.limit, tables.limit2)
 
 
 @njit(cache=True, error_model="numpy")

@@ -24,8 +24,8 @@ def verlet_substeps(count, x, x_last, y, y_last,
                     counters):
     """`count` substeps from (x, x_last), ping-ponging with (y, y_last). counters[0..2] += constraint
     corrections, object contacts, self contacts. last_moved[0] / last_corrected[0]: what the last
-    self-collision / stretch pass changed, which decides whether the next one screens first (see the
-    kernels' screen_worthwhile). Returns True when the result is in (y, y_last)."""
+    self-collision / stretch pass changed (the former decides whether the next one screens first, see
+    self_collision.screen_worthwhile). Returns True when the result is in (y, y_last)."""
     in_y = False
     for _ in range(count):
         if in_y:
@@ -47,8 +47,7 @@ def verlet_substeps(count, x, x_last, y, y_last,
                 total += contacts[i]
             counters[1] += total
         if stretch:
-            screen = 50 * last_corrected[0] < stretch_tables.pairs.shape[0]  # constraint.screen_worthwhile
-            last_corrected[0] = stretch_pass(dst, pinned, stretch_tables, screen)
+            last_corrected[0] = stretch_pass(dst, pinned, stretch_tables, False)  # plain: see constraint.py
             counters[0] += last_corrected[0]
         in_y = not in_y
     return in_y
