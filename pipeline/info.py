@@ -13,6 +13,7 @@ def register(sub) -> None:
                                    "it was finalised or recovered from a run that did not finish.")
     p.add_argument("log", help="an MCAP log written by clothsim simulate")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--no-verify", action="store_true", help="trust the index: skip reading every chunk's checksum")
     p.set_defaults(func=run)
 
 
@@ -25,7 +26,8 @@ def describe(log) -> dict:
         "spheres": len(log.scene.get("sphere", [])), "planes": len(log.scene.get("plane", [])),
         "solver": log.solver, "frames": log.frame_count, "frames_per_sec": log.frames_per_sec,
         "time_span": [0.0, log.duration],
-        "state": "finalised" if log.finalised else "recovered",
+        "state": ("finalised" if log.finalised else "recovered") + (", damaged" if any(
+            "corrupt" in w for w in log.warnings) else ""),
         "run": log.run, "warnings": log.warnings,
     }
 
@@ -35,6 +37,8 @@ def run(args) -> int:
         log = open_log(args.log)
     except LogError as exc:
         raise UserError(str(exc)) from None
+    if not args.no_verify:
+        log.verify()
     d = describe(log)
     if args.json:
         print(json.dumps(d, indent=2))

@@ -230,6 +230,15 @@ class LogReader:
         return {"frame": int(msg.frame), "sim_time": float(msg.sim_time),
                 **{k: getattr(msg, k) for k in STATS_FIELDS}}
 
+    def verify(self) -> list:
+        """Read every chunk once with its CRC checked; corrupt ones are added to (and returned from) warnings."""
+        before = len(self.warnings)
+        for ref in self._chunks:
+            if ref.start <= ref.end:
+                _read_chunk_records(self, ref)
+        self._cache = (None, None)
+        return self.warnings[before:]
+
     def iter_stats(self, start: int = 0, stop: int | None = None, step: int = 1) -> Iterator[dict]:
         for i in range(*slice(start, stop, step).indices(self.frame_count)):
             yield self.stats(i)
