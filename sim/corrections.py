@@ -55,7 +55,7 @@ class Corrections:
         return h.last_moved
 
     def limit_stretch(self, x) -> int:
-        self.last_corrected = stretch_pass(x, self.model.pinned, self.stretch, False)  # plain: see constraint.py
+        self.last_corrected = stretch_pass(x, self.model.pinned, self.stretch)
         return self.last_corrected
 
     def apply(self, state) -> None:

@@ -223,8 +223,7 @@ def test_fused_substep_loop_equals_one_step_at_a_time(name, mode):
     assert fused.integrator.counters[1] > 0  # object contacts happened
 
 
-@pytest.mark.parametrize("screen", [False, True])
-def test_both_stretch_passes_and_the_spring_list_pass_agree(screen):
+def test_the_table_pass_and_the_spring_list_pass_agree_with_the_reference():
     from sim.kernels.constraint import limit_stretch, stretch_pass
     model = make_model(11, 8)
     corrections = Corrections(model)
@@ -232,6 +231,6 @@ def test_both_stretch_passes_and_the_spring_list_pass_agree(screen):
     by_list, by_tables, expected = x.copy(), x.copy(), x.copy()
     want = reference_stretch_limit(model, expected)
     assert limit_stretch(by_list, model.springs, model.rest_lengths, model.pinned, MAX_STRETCH) == want
-    assert stretch_pass(by_tables, model.pinned, corrections.stretch, screen) == want
+    assert stretch_pass(by_tables, model.pinned, corrections.stretch) == want
     np.testing.assert_array_equal(by_list, expected)
     np.testing.assert_array_equal(by_tables, expected)

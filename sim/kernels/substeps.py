@@ -47,7 +47,7 @@ def verlet_substeps(count, x, x_last, y, y_last,
                 total += contacts[i]
             counters[1] += total
         if stretch:
-            last_corrected[0] = stretch_pass(dst, pinned, stretch_tables, False)  # plain: see constraint.py
+            last_corrected[0] = stretch_pass(dst, pinned, stretch_tables)
             counters[0] += last_corrected[0]
         in_y = not in_y
     return in_y
