@@ -3,8 +3,7 @@ from __future__ import annotations
 
 import json
 
-from pipeline.errors import UserError
-from schemas.log import LogError, open_log
+from pipeline.logs import open_log_for
 
 
 def register(sub) -> None:
@@ -33,10 +32,7 @@ def describe(log) -> dict:
 
 
 def run(args) -> int:
-    try:
-        log = open_log(args.log)
-    except LogError as exc:
-        raise UserError(str(exc)) from None
+    log = open_log_for("info", args.log, announce_warnings=False)  # info lists them in its report
     if not args.no_verify:
         log.verify()
     d = describe(log)
@@ -53,7 +49,7 @@ def run(args) -> int:
           f"self-collision {solver.get('self_collision')}, springs {', '.join(solver.get('enabled_springs', []))}")
     print(f"  frames    {d['frames']} at {d['frames_per_sec']:g} fps, t = 0 .. {d['time_span'][1]:.3f} s")
     print(f"  run       {status}" + (f": {reason}" if reason else ""))
-    print(f"  versions  " + ", ".join(f"{k} {v}" for k, v in d["versions"].items()))
+    print("  versions  " + ", ".join(f"{k} {v}" for k, v in d["versions"].items()))
     for w in d["warnings"]:
         print(f"  warning   {w}")
     return 0

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import EXIT_FAILURE, UserError
+from pipeline.logs import open_log_for
 from pipeline.progress import progress
 from render import textures
 from render.camera import DEFAULT_FOV_Y, VIEWS, fit_to_bounds, reference_camera
 from render.context import RenderContextError
 from render.renderer import PHONG_PARTS, SHADERS, SPRING_KINDS, Renderer, ShadingSettings
 from render.video import VIDEO_SUFFIXES, VideoWriter
-from schemas.log import LogError, open_log
 
 DEFAULT_SIZE = "800x600"
 DEFAULT_OUT = Path("out/renders")
@@ -294,12 +294,7 @@ def run(args) -> int:
     if args.fps is not None and not args.fps > 0:
         raise UserError(f"--fps: must be positive, got {args.fps}")
     target = parse_vector(args.camera_target, "--camera-target")
-    try:
-        log = open_log(args.log)
-    except LogError as exc:
-        raise UserError(str(exc)) from None
-    for warning in log.warnings:
-        print(f"clothsim render: warning: {log.path}: {warning}", file=sys.stderr)
+    log = open_log_for("render", args.log)
     frames = parse_frames(args.frames, log.frame_count, args.log)
     settings = build_settings(args, log)
     sheet_picks = set(_sheet_picks(frames, args.sheet_frames)) if args.sheet else set()

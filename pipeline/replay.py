@@ -18,10 +18,11 @@ import numpy as np
 import rerun as rr
 
 from pipeline.errors import EXIT_FAILURE, UserError
+from pipeline.logs import open_log_for
 from pipeline.progress import progress
 from pipeline.replay_blueprint import default_blueprint
 from pipeline.replay_entities import log_static, send_frames
-from schemas.log import LogError, open_log
+from schemas.log import LogError
 
 DEFAULT_VIEWER_PORT = 9876
 DEFAULT_VIEWER_URL = f"rerun+http://127.0.0.1:{DEFAULT_VIEWER_PORT}/proxy"
@@ -125,12 +126,7 @@ def _read(log, index: int):
 
 
 def run(args) -> int:
-    try:
-        log = open_log(args.log)
-    except LogError as exc:
-        raise UserError(str(exc)) from None
-    for warning in log.warnings:
-        print(f"clothsim replay: warning: {log.path}: {warning}", file=sys.stderr)
+    log = open_log_for("replay", args.log)
     if log.frame_count == 0:
         raise UserError(f"{log.path}: no readable frames" + (" (the log was recovered, see the warnings above)"
                                                               if log.recovered else ""))
