@@ -77,7 +77,7 @@ def hash_cost(n: int, quick: bool) -> dict:
         x[...] = start
 
     def build():
-        build_hash(start, model.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.position)
+        build_hash(start, model.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
 
     min_s, reps = (0.03, 3) if quick else (0.1, 5)
     t_copy = _timed(copy, min_s, reps)

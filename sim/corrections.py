@@ -27,7 +27,8 @@ class SelfCollisionTables:
         self.bucket_of = np.zeros(n, dtype=np.int64)
         self.bucket_start = np.zeros(table + 1, dtype=np.int64)
         self.bucket_items = np.zeros(n, dtype=np.int64)
-        self.position = np.zeros(n, dtype=np.int64)
+        self.local = np.zeros((3, n))  # positions and keys in bucket order (the own-box pass)
+        self.local_keys = np.zeros(n, dtype=np.int64)
         self.flagged = np.zeros(n, dtype=np.uint8)
         self.dirty = np.zeros(table, dtype=np.uint8)
         self.last_moved = 0  # masses the last substep's pass moved: whether to screen the next one
@@ -48,10 +49,10 @@ class Corrections:
 
     def self_collide(self, x) -> int:
         m, h = self.model, self.hash
-        build_hash(x, m.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.position)
+        build_hash(x, m.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
         h.last_moved = self_collide(x, m.pinned, m.thickness, float(m.substeps), m.self_collision == "neighbours",
-                                    h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.position,
-                                    h.flagged, h.dirty, screen_worthwhile(x.shape[0], h.last_moved))
+                                    h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged,
+                                    h.dirty, h.local, h.local_keys, screen_worthwhile(x.shape[0], h.last_moved))
         return h.last_moved
 
     def limit_stretch(self, x) -> int:

@@ -174,6 +174,34 @@ def test_hash_self_collision_matches_brute_force(mode, seed):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
 
 
+@pytest.mark.parametrize("mode", ["reference", "neighbours"])
+@pytest.mark.parametrize("buckets", [1, 2, 8])
+def test_boxes_sharing_a_bucket_stay_apart(mode, buckets):
+    """With a table of 1-8 buckets most boxes share one: keys keep them apart, and the own-box pass, which walks
+    bucket by bucket, still gives the reference's index-order result."""
+    from sim.corrections import SelfCollisionTables
+    from sim.kernels.self_collision import build_hash, self_collide
+    model = make_model(12, 10, self_collision=mode)
+    x = crumpled(model, 7)
+    box = model.hash_box / 4  # smaller boxes than the scene's: many boxes, few buckets
+    want, want_moved = brute_self_collision(x, model.pinned, box, model.thickness, model.substeps,
+                                            mode == "neighbours")
+    h = SelfCollisionTables(model.num_masses)
+    h.bucket_start = np.zeros(buckets + 1, dtype=np.int64)
+    h.dirty = np.zeros(buckets, dtype=np.uint8)
+    got = x.copy()
+    build_hash(got, box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
+    assert len(np.unique(h.keys)) > 2 * buckets  # boxes do share buckets
+    moved = self_collide(got, model.pinned, model.thickness, float(model.substeps), mode == "neighbours", h.cells,
+                         h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
+                         h.local_keys, True)
+    assert moved == want_moved > 10
+    if mode == "reference":
+        np.testing.assert_array_equal(got, want)
+    else:
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)
+
+
 @pytest.mark.parametrize("shift", [0.3, 0.5, 0.77])
 def test_neighbours_mode_does_not_depend_on_where_box_edges_fall(shift):
     model = make_model(12, 10, self_collision="neighbours")

@@ -61,7 +61,8 @@ class VerletIntegrator:
             m.pinned, self._planes, self._rest, self._ks, self._external, m.mass, 1.0 - m.damping, dt, self._springs,
             self._forces,
             c.hash is not None, m.self_collision == "neighbours", m.hash_box, m.thickness, float(m.substeps),
-            h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.position, h.flagged, h.dirty, last_moved,
+            h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local, h.local_keys,
+            last_moved,
             c.has_objects, m.planes, m.spheres, c._contacts,
             c.stretch_limit, c.stretch, last_corrected,
             c.counters)

@@ -5,12 +5,20 @@ packs it into one key, and counting-sorts the masses by a hash of it into preall
 bucket lists masses in index order). Different boxes may share a bucket; keys are compared, so a hash
 collision never creates a false neighbour.
 
-self_collide keeps the reference's sequential rule (masses in index order, each moves at once and later masses
-see it) but first screens, at the positions the hash was built from, which masses have any neighbour closer
-than 2*thickness, visiting each pair once. A mass that is not flagged, and none of whose candidates has moved
-yet, would find nothing: it is skipped exactly. A mass that moves marks the buckets it is a candidate of as
-dirty, so every later mass that could see it is evaluated in full. When many masses touch (a folded cloth)
-the screen finds most of them and only costs: the caller then turns it off (see screen_worthwhile).
+The reference's rule visits masses in index order and each moves at once, so later masses see it. With only
+its own box looked at, a mass reads and moves nothing outside that box: boxes are independent and only the
+order inside each matters. own_box_pass therefore walks bucket by bucket over a contiguous copy of the bucket's
+positions (index order within it, as the reference), finds each mass's candidates closer than 2*thickness with
+a branch-free loop that vectorises, and takes the reference's ordered sum only where there are any: the same
+result, bit for bit, as the mass-by-mass walk.
+
+With "neighbours" a mass also sees the 26 boxes around, so the global index order matters: neighbour_pass
+keeps the mass-by-mass walk, but first screens, at the positions the hash was built from, which masses have any
+neighbour closer than 2*thickness, visiting each pair once. A mass that is not flagged, and none of whose
+candidates has moved yet, would find nothing: it is skipped exactly. A mass that moves marks the buckets it is
+a candidate of as dirty, so every later mass that could see it is evaluated in full. When many masses touch
+(a folded cloth) the screen finds most of them and only costs: the caller then turns it off (see
+screen_worthwhile).
 """
 import numpy as np
 from numba import njit
@@ -31,7 +39,7 @@ def _key(ix, iy, iz):
 
 
 def screen_worthwhile(n: int, last_moved: int) -> bool:
-    """Screen when the last substep moved under 1 in 32 masses."""
+    """("neighbours" only) Screen when the last substep moved under 1 in 32 masses."""
     return 32 * last_moved < n
 
 
@@ -41,65 +49,121 @@ def table_size(n: int) -> int:
 
 
 @njit(cache=True, error_model="numpy")
-def build_hash(x, box, cells, keys, bucket_of, bucket_start, bucket_items, position):
+def build_hash(x, box, cells, keys, bucket_of, bucket_start, bucket_items):
     """Counting sort of masses by bucket. bucket_start has table_size + 1 entries, table_size a power of 2;
-    afterwards bucket b lists bucket_items[bucket_start[b]:bucket_start[b + 1]], and mass i sits at
-    bucket_items[position[i]]."""
+    afterwards bucket b lists bucket_items[bucket_start[b]:bucket_start[b + 1]], in index order."""
     n = x.shape[0]
     mask = bucket_start.shape[0] - 2
-    bucket_start[:] = 0
     bx, by, bz = box[0], box[1], box[2]
-    for i in range(n):  # no stores to shared slots: this loop vectorises
+    for i in range(n):
         ix = np.int64(np.floor(x[i, 0] / bx))
         iy = np.int64(np.floor(x[i, 1] / by))
         iz = np.int64(np.floor(x[i, 2] / bz))
         cells[i, 0], cells[i, 1], cells[i, 2] = ix, iy, iz
         keys[i] = _key(ix, iy, iz)
         bucket_of[i] = _bucket(ix, iy, iz, mask)
+    bucket_start[:] = 0
     for i in range(n):
-        bucket_start[bucket_of[i] + 1] += 1
-    for b in range(mask + 1):
-        bucket_start[b + 1] += bucket_start[b]
-    # place each mass at its bucket's next free slot: bucket_start[b] runs ahead, then is shifted back
-    for i in range(n):
-        b = bucket_of[i]
-        e = bucket_start[b]
+        bucket_start[bucket_of[i]] += 1
+    total = 0
+    for b in range(mask + 1):  # now bucket_start[b] is where bucket b ends (a running sum in a register: no
+        total += bucket_start[b]  # store-to-load wait per bucket)
+        bucket_start[b] = total
+    for i in range(n - 1, -1, -1):  # filled from each bucket's end, last mass first: index order, and
+        b = bucket_of[i]  # bucket_start[b] ends where the bucket starts
+        e = bucket_start[b] - 1
         bucket_items[e] = i
-        position[i] = e
-        bucket_start[b] = e + 1
-    for b in range(mask, 0, -1):
-        bucket_start[b] = bucket_start[b - 1]
-    bucket_start[0] = 0
+        bucket_start[b] = e
+    bucket_start[mask + 1] = n
 
 
 @njit(cache=True, error_model="numpy")
-def _screen(x, min_dist2, neighbours, cells, keys, bucket_of, bucket_start, bucket_items, position, flagged):
-    """flagged[i] = 1 if some candidate of mass i is closer than 2*thickness now (each pair looked at once)."""
+def _correction(xi, yi, zi, xj, yj, zj, min_dist, min_dist2):
+    """The reference's push of mass i away from a mass j closer than 2*thickness (valid, gap * unit, ...).
+    A mass at the very same spot has no direction and is skipped."""
+    dx = xi - xj
+    dy = yi - yj
+    dz = zi - zj
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 >= min_dist2 or d2 == 0.0:
+        return False, 0.0, 0.0, 0.0
+    d = np.sqrt(d2)
+    if not d < min_dist:
+        return False, 0.0, 0.0, 0.0
+    gap = min_dist - d
+    return True, dx / d * gap, dy / d * gap, dz / d * gap
+
+
+@njit(cache=True, error_model="numpy")
+def own_box_pass(x, pinned, min_dist, substeps, keys, bucket_of, bucket_start, bucket_items, local, local_keys):
+    """The reference rule (own box only), bucket by bucket. local (3, n) float64 and local_keys (n,) int64 are
+    scratch for the positions and keys in bucket order. Returns the number of masses moved. (A screen that
+    finds each bucket's close pairs first, each pair once, measured slower here: the loops are short.)"""
+    n = x.shape[0]
+    min_dist2 = min_dist * min_dist
+    lx, ly, lz, lk = local[0], local[1], local[2], local_keys
+    for e in range(n):  # each bucket's masses side by side
+        i = bucket_items[e]
+        lx[e], ly[e], lz[e] = x[i, 0], x[i, 1], x[i, 2]
+        lk[e] = keys[i]
+    moved = 0
+    start = 0
+    while start < n:
+        end = bucket_start[bucket_of[bucket_items[start]] + 1]
+        k = end - start
+        if k < 2:  # alone in its bucket
+            start = end
+            continue
+        # views from 0: indices the compiler sees are non-negative (no wrap-around test), so loops vectorise
+        bx, by, bz, bk = lx[start:end], ly[start:end], lz[start:end], lk[start:end]
+        for a in range(k):
+            i = bucket_items[start + a]
+            if pinned[i]:
+                continue
+            xa, ya, za, ka = bx[a], by[a], bz[a], bk[a]
+            near = 0
+            for c in range(k):  # branch-free; most masses stop here
+                dx = xa - bx[c]
+                dy = ya - by[c]
+                dz = za - bz[c]
+                d2 = dx * dx + dy * dy + dz * dz
+                near += (d2 < min_dist2) & (d2 != 0.0) & (bk[c] == ka)
+            if near == 0:
+                continue
+            cx, cy, cz = 0.0, 0.0, 0.0
+            count = 0
+            for c in range(k):  # the reference's sum, in index order
+                if bk[c] != ka:
+                    continue
+                hit, px, py, pz = _correction(xa, ya, za, bx[c], by[c], bz[c], min_dist, min_dist2)
+                if hit:
+                    cx += px
+                    cy += py
+                    cz += pz
+                    count += 1
+            if count > 0:
+                bx[a] = xa + cx / count / substeps
+                by[a] = ya + cy / count / substeps
+                bz[a] = za + cz / count / substeps
+                x[i, 0], x[i, 1], x[i, 2] = bx[a], by[a], bz[a]
+                moved += 1
+        start = end
+    return moved
+
+
+@njit(cache=True, error_model="numpy")
+def _screen(x, min_dist2, cells, keys, bucket_of, bucket_start, bucket_items, flagged):
+    """flagged[i] = 1 if some mass in the 27 boxes around i is closer than 2*thickness now (each pair once)."""
     n = x.shape[0]
     mask = bucket_start.shape[0] - 2
     flagged[:] = 0
-    if not neighbours:  # the later masses of i's own box follow it in its bucket
-        for i in range(n):
-            key = keys[i]
-            for e in range(position[i] + 1, bucket_start[bucket_of[i] + 1]):
-                j = bucket_items[e]
-                if keys[j] != key:
-                    continue
-                dx = x[i, 0] - x[j, 0]
-                dy = x[i, 1] - x[j, 1]
-                dz = x[i, 2] - x[j, 2]
-                if dx * dx + dy * dy + dz * dz < min_dist2:
-                    flagged[i] = 1
-                    flagged[j] = 1
-        return
-    reach = 1
     for i in range(n):
-        for ox in range(-reach, reach + 1):
-            for oy in range(-reach, reach + 1):
-                for oz in range(-reach, reach + 1):
+        for ox in range(-1, 2):
+            for oy in range(-1, 2):
+                for oz in range(-1, 2):
                     cx, cy, cz = cells[i, 0] + ox, cells[i, 1] + oy, cells[i, 2] + oz
                     key = _key(cx, cy, cz)
-                    b = bucket_of[i] if reach == 0 else _bucket(cx, cy, cz, mask)
+                    b = _bucket(cx, cy, cz, mask)
                     for e in range(bucket_start[b], bucket_start[b + 1]):
                         j = bucket_items[e]
                         if j <= i or keys[j] != key:
@@ -113,20 +177,16 @@ def _screen(x, min_dist2, neighbours, cells, keys, bucket_of, bucket_start, buck
 
 
 @njit(cache=True, error_model="numpy")
-def self_collide(x, pinned, thickness, substeps, neighbours, cells, keys, bucket_of, bucket_start, bucket_items,
-                 position, flagged, dirty, screen):
-    """Visit masses in index order; each mass moves at once by the average of the corrections that would put
-    it 2*thickness from every closer mass in its box (and, with neighbours, the 26 boxes around), divided by
-    the substep count. Later masses see the moved ones. flagged (n,) and dirty (table size,) are uint8
-    scratch. screen=False skips the screen and evaluates every mass (the same result: worth it when many
-    masses touch, as the last substep tells). Returns the number of masses moved."""
+def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items, flagged,
+                   dirty, screen):
+    """The rule with the 26 boxes around each mass's own box too, mass by mass in index order. flagged (n,)
+    and dirty (table size,) are uint8 scratch. screen=False skips the screen and evaluates every mass (the
+    same result: worth it when many masses touch, as the last substep tells). Returns the number moved."""
     n = x.shape[0]
     mask = bucket_start.shape[0] - 2
-    reach = 1 if neighbours else 0
-    min_dist = 2.0 * thickness
     min_dist2 = min_dist * min_dist
     if screen:
-        _screen(x, min_dist2, neighbours, cells, keys, bucket_of, bucket_start, bucket_items, position, flagged)
+        _screen(x, min_dist2, cells, keys, bucket_of, bucket_start, bucket_items, flagged)
     else:
         flagged[:] = 1
     dirty[:] = 0
@@ -134,43 +194,47 @@ def self_collide(x, pinned, thickness, substeps, neighbours, cells, keys, bucket
     for i in range(n):
         if pinned[i] or not (flagged[i] or dirty[bucket_of[i]]):
             continue
+        xi, yi, zi = x[i, 0], x[i, 1], x[i, 2]
         cx, cy, cz = 0.0, 0.0, 0.0
         count = 0
-        for ox in range(-reach, reach + 1):
-            for oy in range(-reach, reach + 1):
-                for oz in range(-reach, reach + 1):
+        for ox in range(-1, 2):
+            for oy in range(-1, 2):
+                for oz in range(-1, 2):
                     bx, by, bz = cells[i, 0] + ox, cells[i, 1] + oy, cells[i, 2] + oz
                     key = _key(bx, by, bz)
-                    b = bucket_of[i] if reach == 0 else _bucket(bx, by, bz, mask)
+                    b = _bucket(bx, by, bz, mask)
                     for e in range(bucket_start[b], bucket_start[b + 1]):
                         j = bucket_items[e]
                         if j == i or keys[j] != key:
                             continue
-                        dx = x[i, 0] - x[j, 0]
-                        dy = x[i, 1] - x[j, 1]
-                        dz = x[i, 2] - x[j, 2]
-                        d2 = dx * dx + dy * dy + dz * dz
-                        if d2 >= min_dist2 or d2 == 0.0:
-                            continue
-                        d = np.sqrt(d2)
-                        if not d < min_dist:
-                            continue
-                        gap = min_dist - d
-                        cx += dx / d * gap
-                        cy += dy / d * gap
-                        cz += dz / d * gap
-                        count += 1
+                        hit, px, py, pz = _correction(xi, yi, zi, x[j, 0], x[j, 1], x[j, 2], min_dist, min_dist2)
+                        if hit:
+                            cx += px
+                            cy += py
+                            cz += pz
+                            count += 1
         if count > 0:
-            x[i, 0] += cx / count / substeps
-            x[i, 1] += cy / count / substeps
-            x[i, 2] += cz / count / substeps
+            x[i, 0] = xi + cx / count / substeps
+            x[i, 1] = yi + cy / count / substeps
+            x[i, 2] = zi + cz / count / substeps
             moved += 1
             # every later mass that has i as a candidate must now be evaluated in full
-            for ox in range(-reach, reach + 1):
-                for oy in range(-reach, reach + 1):
-                    for oz in range(-reach, reach + 1):
-                        if reach == 0:
-                            dirty[bucket_of[i]] = 1
-                        else:
-                            dirty[_bucket(cells[i, 0] + ox, cells[i, 1] + oy, cells[i, 2] + oz, mask)] = 1
+            for ox in range(-1, 2):
+                for oy in range(-1, 2):
+                    for oz in range(-1, 2):
+                        dirty[_bucket(cells[i, 0] + ox, cells[i, 1] + oy, cells[i, 2] + oz, mask)] = 1
     return moved
+
+
+@njit(cache=True, error_model="numpy")
+def self_collide(x, pinned, thickness, substeps, neighbours, cells, keys, bucket_of, bucket_start, bucket_items,
+                 flagged, dirty, local, local_keys, screen):
+    """One self-collision pass over a hash built from x: each mass moves by the average of the corrections
+    that would put it 2*thickness from every closer mass in its box (with neighbours, the 27 boxes around),
+    divided by the substep count. Returns the number of masses moved."""
+    min_dist = 2.0 * thickness
+    if neighbours:
+        return neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items,
+                              flagged, dirty, screen)
+    return own_box_pass(x, pinned, min_dist, substeps, keys, bucket_of, bucket_start, bucket_items, local,
+                        local_keys)

@@ -18,7 +18,7 @@ from sim.kernels.springs import forces_verlet_serial
 def verlet_substeps(count, x, x_last, y, y_last,
                     pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc,
                     self_collision, neighbours, box, thickness, substeps,
-                    cells, keys, bucket_of, bucket_start, bucket_items, position, flagged, dirty, last_moved,
+                    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, last_moved,
                     has_objects, object_planes, spheres, contacts,
                     stretch, stretch_tables, last_corrected,
                     counters):
@@ -35,9 +35,9 @@ def verlet_substeps(count, x, x_last, y, y_last,
         forces_verlet_serial(src, src_last, pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc,
                              dst, dst_last)
         if self_collision:
-            build_hash(dst, box, cells, keys, bucket_of, bucket_start, bucket_items, position)
+            build_hash(dst, box, cells, keys, bucket_of, bucket_start, bucket_items)
             last_moved[0] = self_collide(dst, pinned, thickness, substeps, neighbours, cells, keys, bucket_of,
-                                         bucket_start, bucket_items, position, flagged, dirty,
+                                         bucket_start, bucket_items, flagged, dirty, local, local_keys,
                                          32 * last_moved[0] < dst.shape[0])
             counters[2] += last_moved[0]
         if has_objects:
