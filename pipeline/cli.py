@@ -1,4 +1,7 @@
-"""`clothsim`: one sub-command per stage. Each stage module adds its parser and a `run(args) -> int`."""
+"""`clothsim`: one sub-command per stage. Each stage module adds its parser and a `run(args) -> int`.
+
+Only the chosen command's module is imported: the stages pull in numba, rerun or moderngl, and a command
+should not wait for the libraries of the others (importing every stage cost 0.5 s before any work)."""
 from __future__ import annotations
 
 import argparse
@@ -7,32 +10,39 @@ import sys
 
 from pipeline.errors import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 
-# sub-command -> module; a module is imported only if present, so stages can land one at a time
+# sub-command -> (module, one line for `clothsim --help`)
 COMMANDS = {
-    "simulate": "pipeline.simulate",
-    "info": "pipeline.info",
-    "replay": "pipeline.replay",
-    "render": "pipeline.render",
-    "study": "pipeline.study",
-    "sweep": "pipeline.sweep",
+    "simulate": ("pipeline.simulate", "run a scene and write its frames to an MCAP log"),
+    "info": ("pipeline.info", "print what a log holds"),
+    "replay": ("pipeline.replay", "put a log on rerun's timeline (.rrd file or a live viewer)"),
+    "render": ("pipeline.render", "re-shade a log's frames headlessly: PNGs, a video, a contact sheet"),
+    "study": ("pipeline.study", "measure the integrators' error against cost and where they go unstable"),
+    "sweep": ("pipeline.sweep", "simulate parameter combinations and compare them on one sheet"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def chosen_command(argv) -> str | None:
+    """The sub-command argv names: its first word that is not an option (the top level has only flags)."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in COMMANDS else None
+    return None
+
+
+def build_parser(argv=()) -> argparse.ArgumentParser:
+    """The full parser of the command argv chooses; the others are listed by name and help line only."""
     parser = argparse.ArgumentParser(
         prog="clothsim",
         description="CS184 ClothSim as a pipeline: simulate a scene to an MCAP log, replay it in rerun, "
                     "re-render it headlessly.")
     parser.add_argument("--version", action="version", version=f"clothsim {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module_name in COMMANDS.items():
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name == module_name:
-                continue
-            raise
-        module.register(sub)
+    chosen = chosen_command(argv)
+    for name, (module_name, help_line) in COMMANDS.items():
+        if name == chosen:
+            importlib.import_module(module_name).register(sub, help_line)
+        else:
+            sub.add_parser(name, help=help_line, add_help=False)
     return parser
 
 
@@ -45,7 +55,8 @@ def _version() -> str:
 
 
 def main(argv=None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

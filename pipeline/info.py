@@ -6,8 +6,8 @@ import json
 from pipeline.logs import open_log_for
 
 
-def register(sub) -> None:
-    p = sub.add_parser("info", help="print what a log holds",
+def register(sub, help_line: str) -> None:
+    p = sub.add_parser("info", help=help_line,
                        description="Print a log's scene, solver settings, frames, time span, size, and whether "
                                    "it was finalised or recovered from a run that did not finish.")
     p.add_argument("log", help="an MCAP log written by clothsim simulate")

@@ -25,9 +25,9 @@ COLOR_TEXTURES = {"fabric": textures.fabric_texture, "checker": textures.checker
 HEIGHT_MAPS = {"cobblestone": textures.cobblestone_height, "brick": textures.brick_height}
 
 
-def register(sub) -> None:
+def register(sub, help_line: str) -> None:
     p = sub.add_parser(
-        "render", help="re-shade a log's frames headlessly: PNGs, a video, a contact sheet",
+        "render", help=help_line,
         description="Render logged cloth frames offscreen with the reference's GLSL shaders (Mesa llvmpipe "
                     "through EGL when there is no GPU). The solver never runs: change a shader, re-render.")
     p.add_argument("log", type=Path, help="an MCAP log written by `clothsim simulate`")
@@ -219,13 +219,15 @@ def build_settings(args, log) -> ShadingSettings:
 
 
 def load_assets(args) -> dict:
+    """The textures the options name: files are read now, so a bad one is reported before any rendering; the
+    built-in ones are passed as the functions that make them, made only if a shader samples them."""
     try:
-        color = COLOR_TEXTURES[args.texture]() if args.texture in COLOR_TEXTURES else \
+        color = COLOR_TEXTURES[args.texture] if args.texture in COLOR_TEXTURES else \
             textures.load_color_image(args.texture)
-        height = HEIGHT_MAPS[args.height_map]() if args.height_map in HEIGHT_MAPS else \
+        height = HEIGHT_MAPS[args.height_map] if args.height_map in HEIGHT_MAPS else \
             textures.load_height_map(args.height_map)
         if args.cubemap == "sky":
-            cube = textures.sky_cubemap()
+            cube = textures.sky_cubemap
         elif "," in args.cubemap:
             cube = textures.load_cube_faces(args.cubemap.split(","))
         else:

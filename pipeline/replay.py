@@ -31,8 +31,8 @@ MAX_FRAMES_PER_BATCH = 64  # a live viewer still sees the cloth move while a lon
 STREAM_FLUSH_TIMEOUT_S = 10.0  # a viewer that went away must not hang the command
 
 
-def register(sub) -> None:
-    p = sub.add_parser("replay", help="put a log on rerun's timeline (.rrd file or a live viewer)",
+def register(sub, help_line: str) -> None:
+    p = sub.add_parser("replay", help=help_line,
                        description="Replay an MCAP log into rerun: the cloth mesh, pinned masses, colliders and "
                                    "solver plots on two timelines, frame and sim_time, with a default layout. "
                                    "Without --save, --spawn or --connect it writes LOG.rrd next to the log.")

@@ -1,7 +1,6 @@
 """Stage 1: `clothsim simulate` runs a scene and streams every frame to an MCAP log."""
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import time
@@ -10,15 +9,15 @@ from pathlib import Path
 from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
 from schemas.log import LogWriter, atomic_exclusive_open
-from schemas.scene import BUILTIN_SCENES, SceneError, load_scene
+from schemas.scene import SceneError, load_scene, scene_source
 from sim import SimulationDiverged, Simulator, build_model
 from sim.integrators import INTEGRATORS
 
 DEFAULT_DURATION = 2.0
 
 
-def register(sub) -> None:
-    p = sub.add_parser("simulate", help="run a scene and write its frames to an MCAP log",
+def register(sub, help_line: str) -> None:
+    p = sub.add_parser("simulate", help=help_line,
                        description="Run a scene (a built-in name such as pinned2, or a path to a JSON file) and "
                                    "write every frame's positions and normals to an MCAP log.")
     p.add_argument("scene", help="built-in scene name (pinned2, pinned4, sphere, plane, selfCollision) or a .json path")
@@ -90,11 +89,6 @@ def solver_settings(model, integrator: str) -> dict:
     return {"integrator": integrator, "substeps": model.substeps, "dt": model.dt,
             "frames_per_sec": model.frames_per_sec, "stretch_limit": 1.1,
             "self_collision": model.self_collision, "enabled_springs": list(model.enabled_kinds)}
-
-
-def scene_source(path: Path) -> str:
-    """Built-in scenes are named the same on every machine, so logs of them stay byte-identical."""
-    return f"scenes/{path.name}" if path.resolve().parent == BUILTIN_SCENES else str(path)
 
 
 def resolve_substeps(scene, scene_path, integrator: str, count: int):

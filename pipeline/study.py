@@ -45,8 +45,8 @@ COLUMNS = ["section", "case", "integrator", "substeps", "dt", "ks", "grid", "cpu
            "diverged_frame", "reason"]
 
 
-def register(sub) -> None:
-    p = sub.add_parser("study", help="measure the integrators' error against cost and where they go unstable",
+def register(sub, help_line: str) -> None:
+    p = sub.add_parser("study", help=help_line,
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--ablation", action="store_true",
                    help="instead: what each optional part of each reference scene costs and changes")

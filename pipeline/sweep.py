@@ -27,8 +27,8 @@ from pipeline.sweep_spec import build_sweep, expand, name_variants, preset_names
 DEFAULT_OUT = Path("out/sweeps")
 
 
-def register(sub) -> None:
-    p = sub.add_parser("sweep", help="simulate parameter combinations and compare them on one sheet",
+def register(sub, help_line: str) -> None:
+    p = sub.add_parser("sweep", help=help_line,
                        description=__doc__.split("\n\n")[0],
                        epilog=f"presets: {', '.join(preset_names()) or '(none)'}")
     p.add_argument("target", metavar="SCENE|PRESET",
@@ -85,8 +85,7 @@ class SweepRun:
         self.tile_dir = out / "tiles"
         self.render, self.force = render, force
         self.simulated = self.cached = 0
-        from pipeline.simulate import scene_source
-        from schemas.scene import resolve_scene
+        from schemas.scene import resolve_scene, scene_source
         self.source = scene_source(resolve_scene(sweep.scene))  # recorded in each log, as simulate does
 
     def tile_args(self, v) -> list:
@@ -221,7 +220,8 @@ def check_look(sweep) -> None:
         raise UserError(f"--size: expected WIDTHxHEIGHT such as 320x240, got {sweep.size!r}") from None
 
 
-def run(args) -> int:
+def prepare(args) -> SweepRun:
+    """The sweep's variants and output folders, from the command line (every bad option is found here)."""
     sweep = build_sweep(args.target, args.vary, args.overrides, frame=args.frame, frames=args.frames,
                         shader=args.shader, view=args.view, size=args.size, render_args=args.render_args)
     if not args.no_render:
@@ -235,11 +235,20 @@ def run(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{out}: cannot create: {exc.strerror or exc}", code=EXIT_FAILURE) from None
-    state = SweepRun(sweep, variants, out, log_dir, render=not args.no_render, force=args.force)
+    return SweepRun(sweep, variants, out, log_dir, render=not args.no_render, force=args.force)
+
+
+def run(args) -> int:
     started = time.perf_counter()
+    # first: local workers start now and load their libraries while this process prepares the sweep
     executor = make_executor(args.executor, args.workers, shares_store=args.store is not None)
     unfinished = None
     try:
+        try:
+            state = prepare(args)
+        except BaseException:
+            executor.abandon()  # nothing was submitted: do not wait for the workers to finish starting
+            raise
         threads = getattr(executor, "threads", 1)
         tasks, done = state.tasks(executor.shares_files, threads)
         state.measure(done)
@@ -248,6 +257,7 @@ def run(args) -> int:
         executor.close()  # local: waits for the running tasks, which stop at their next frame after Ctrl-C
     if unfinished is not None:
         accept_finished(state, unfinished)
+    variants, sweep = state.variants, state.sweep
     for v in variants:
         if not v.result.get("outcome"):
             v.result.update(outcome="interrupted", reason="stopped before this variant finished")

@@ -23,6 +23,8 @@ class LocalExecutor:
         self.workers, self.threads = workers, threads
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"),
                                         initializer=init_local_worker, initargs=(threads,))
+        for _ in range(workers):  # start every worker now (the pool starts one per task otherwise), so they
+            self.pool.submit(os.getpid)  # load their libraries while this process prepares the tasks
 
     def submit(self, task: dict):
         return self.pool.submit(run_task, task)
@@ -41,6 +43,12 @@ class LocalExecutor:
                 pass
 
     def close(self) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def abandon(self) -> None:
+        """Stop workers that have been given no work (the sweep failed before it began)."""
+        for process in list((getattr(self.pool, "_processes", None) or {}).values()):
+            process.terminate()
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -70,6 +78,9 @@ class DaskExecutor:
 
     def interrupt(self, futures) -> None:
         self.client.cancel(list(futures))
+
+    def abandon(self) -> None:
+        pass  # the cluster is the user's: nothing of ours runs on it yet
 
     def close(self) -> None:
         self.client.close()

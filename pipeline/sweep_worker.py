@@ -7,9 +7,11 @@ and renamed when done, so a log under its real name is always a finished one.
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import io
 import os
+import sys
 import signal
 import tempfile
 import threading
@@ -20,11 +22,29 @@ _STOP = threading.Event()
 
 
 def init_local_worker(threads: int) -> None:
-    """Pool initializer: a share of the cores for numba and llvmpipe; Ctrl-C asks the run to stop."""
+    """Pool initializer: a share of the cores for numba and llvmpipe; Ctrl-C asks the run to stop. The pool
+    starts its workers before the main process has prepared the tasks, so what every task needs is loaded
+    here, meanwhile: the solver, log and renderer libraries, and numba's compiler, whose first cached function
+    takes about 0.1 s to load."""
     os.environ.setdefault("LP_NUM_THREADS", str(threads))
     import numba
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
     signal.signal(signal.SIGINT, lambda *_: _STOP.set())
+    import numpy as np
+
+    import pipeline.render  # noqa: F401  (moderngl and the shaders' code)
+    import pipeline.simulate  # noqa: F401  (the solver and the log writer)
+    from sim.kernels.diagnostics import farthest_from
+    farthest_from(np.zeros((1, 3)), np.zeros(3))
+    atexit.register(_exit_without_teardown)
+
+
+def _exit_without_teardown() -> None:
+    """A worker's results have all been sent when it exits: skip the interpreter's teardown of numba, LLVM and
+    some thousand modules (0.13 s a worker, which every sweep waits for at its end)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def simulate(scene: dict, source: str, frames: int, out: Path) -> tuple[str, str, int]:
@@ -67,12 +87,9 @@ def simulate(scene: dict, source: str, frames: int, out: Path) -> tuple[str, str
 
 
 def _render_parser():
-    """Only the render stage's parser: the full CLI would import every stage (rerun among them) per worker."""
-    import argparse
-    from pipeline import render
-    parser = argparse.ArgumentParser(prog="clothsim")
-    render.register(parser.add_subparsers(dest="command"))
-    return parser
+    """The CLI's parser for `render` (which imports only that stage)."""
+    from pipeline.cli import build_parser
+    return build_parser(["render"])
 
 
 def render_tile(log_path: Path, frame: int, args: list) -> bytes:

@@ -186,28 +186,42 @@ class Renderer:
                         for point, normal in planes]
 
     def set_textures(self, color=None, height=None, cube_faces=None) -> None:
-        """color (H, W, 3) uint8, height (H, W) in [0, 1], cube_faces (6, N, N, 3) uint8; None = generated."""
-        color = textures.fabric_texture() if color is None else np.asarray(color, dtype=np.uint8)
-        height = textures.cobblestone_height() if height is None else np.asarray(height, dtype=np.float32)
-        cube_faces = textures.sky_cubemap() if cube_faces is None else np.asarray(cube_faces, dtype=np.uint8)
+        """color (H, W, 3) uint8, height (H, W) in [0, 1], cube_faces (6, N, N, 3) uint8: an array, a function
+        that makes one, or None for the generated default. Each is made and uploaded when a shader first samples
+        it, so a run of shaders that use none pays nothing for them."""
         for tex in self._textures.values():
             tex.release()
+        self._textures = {}
+        self._texture_sources = {"u_texture_1": (color, textures.fabric_texture),
+                                 "u_texture_2": (height, textures.cobblestone_height),
+                                 "u_texture_cubemap": (cube_faces, textures.sky_cubemap)}
+
+    def _texture(self, name: str):
+        if name not in self._textures:
+            given, default = self._texture_sources[name]
+            data = default() if given is None else given() if callable(given) else given
+            self._textures[name] = self._upload(name, data)
+        return self._textures[name]
+
+    def _upload(self, name: str, data: np.ndarray):
         ctx = self.ctx
-        rgb = ctx.texture((color.shape[1], color.shape[0]), 3, np.ascontiguousarray(color[..., :3]).tobytes(),
-                          alignment=1)
-        heights = ctx.texture((height.shape[1], height.shape[0]), 1, np.ascontiguousarray(height).tobytes(),
-                              dtype="f4")
-        for tex in (rgb, heights):
+        if name == "u_texture_1":
+            color = np.ascontiguousarray(np.asarray(data, dtype=np.uint8)[..., :3])
+            tex = ctx.texture((color.shape[1], color.shape[0]), 3, color.tobytes(), alignment=1)
             tex.repeat_x = tex.repeat_y = True
-        rgb.build_mipmaps()
-        rgb.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
-        rgb.anisotropy = 8.0
-        heights.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        size = cube_faces.shape[1]
-        cube = ctx.texture_cube((size, size), 3, np.ascontiguousarray(cube_faces).tobytes(), alignment=1)
-        cube.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        self._textures = {"u_texture_1": rgb, "u_texture_2": heights, "u_texture_cubemap": cube}
-        self._height_size = (float(height.shape[1]), float(height.shape[0]))
+            tex.build_mipmaps()
+            tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            tex.anisotropy = 8.0
+        elif name == "u_texture_2":
+            height = np.ascontiguousarray(np.asarray(data, dtype=np.float32))
+            tex = ctx.texture((height.shape[1], height.shape[0]), 1, height.tobytes(), dtype="f4")
+            tex.repeat_x = tex.repeat_y = True
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        else:
+            faces = np.ascontiguousarray(np.asarray(data, dtype=np.uint8))
+            tex = ctx.texture_cube((faces.shape[1], faces.shape[1]), 3, faces.tobytes(), alignment=1)
+            tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        return tex
 
     # --- drawing ---------------------------------------------------------------------------------------
     def program(self, shader: str) -> moderngl.Program:
@@ -246,7 +260,8 @@ class Renderer:
         ctx.disable(moderngl.CULL_FACE)
         self._target.clear(*settings.background, 1.0, depth=1.0)
         for name, unit in TEXTURE_UNITS.items():
-            self._textures[name].use(location=unit)
+            if name in program:
+                self._texture(name).use(location=unit)
         identity = _model_matrix()
         if shader == "wireframe":
             self._set(program, "u_model", _matrix(identity))
@@ -283,10 +298,11 @@ class Renderer:
             "u_ka": ka, "u_kd": kd if shader != "diffuse" else settings.kd, "u_ks": ks,
             "u_shininess": settings.shininess,
             "u_normal_scaling": settings.normal_scaling, "u_height_scaling": settings.height_scaling,
-            "u_texture_2_size": self._height_size,
             "u_cubemap_rotation": _matrix(textures.rotation_about_y(-settings.cubemap_rotation)),
             **TEXTURE_UNITS,
         }
+        if "u_texture_2_size" in program:  # texels of the height map, for its finite differences
+            values["u_texture_2_size"] = tuple(float(v) for v in self._texture("u_texture_2").size)
         for name, value in values.items():
             self._set(program, name, value)
         for name, value in settings.uniforms.items():

@@ -12,8 +12,6 @@ import math
 from functools import lru_cache
 from pathlib import Path
 
-import jsonschema
-
 SCHEMA_PATH = Path(__file__).with_name("scene.schema.json")
 BUILTIN_SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
@@ -29,6 +27,12 @@ def scene_schema() -> dict:
 
 def builtin_scene_names() -> list[str]:
     return sorted(p.stem for p in BUILTIN_SCENES.glob("*.json"))
+
+
+def scene_source(path: Path) -> str:
+    """How a log names its scene: built-in scenes are named the same on every machine, so logs of them stay
+    byte-identical."""
+    return f"scenes/{path.name}" if path.resolve().parent == BUILTIN_SCENES else str(path)
 
 
 def resolve_scene(name_or_path: str | Path) -> Path:
@@ -108,6 +112,7 @@ def _fill_defaults(scene: dict) -> dict:
 
 def validate_scene(raw: object, origin: str = "<scene>") -> dict:
     """Validate a parsed scene and return it normalised; raise SceneError naming origin and key path."""
+    import jsonschema  # here: the stages that only read logs never validate a scene, and it takes 40 ms
     validator = jsonschema.Draft202012Validator(scene_schema())
     error = jsonschema.exceptions.best_match(validator.iter_errors(raw))
     if error is not None:

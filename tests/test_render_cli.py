@@ -1,13 +1,12 @@
 """`clothsim render`: outputs where promised, the log's arrays reach the renderer, bad input is one line."""
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from pipeline import render as render_command
+from pipeline.cli import build_parser
 from pipeline.errors import UserError
 from schemas.log import LogWriter, open_log
 
@@ -25,10 +24,8 @@ def needs_egl():
 
 
 def clothsim_render(*argv) -> int:
-    """The sub-command as the CLI runs it (its own parser, so other stages' imports cannot interfere)."""
-    parser = argparse.ArgumentParser(prog="clothsim")
-    render_command.register(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["render", *map(str, argv)])
+    """The sub-command as the CLI parses it, run in this process."""
+    args = build_parser(["render"]).parse_args(["render", *map(str, argv)])
     return args.func(args)
 
 
