@@ -102,7 +102,9 @@ def make_executor(spec: str | None, workers: int | None, shares_store: bool):
         workers = workers or cores
         if workers < 1:
             raise UserError(f"--workers: must be at least 1, got {workers}")
-        return LocalExecutor(workers, threads=max(1, cores // workers))
+        # one core per worker, as the study's pool: variants are independent, and processes scale better than
+        # a 50x50 solve's threads (2 processes ran a pinned2 sweep 1.5x faster than 1 process with 2 threads)
+        return LocalExecutor(workers, threads=1)
     if spec.startswith(DASK_SCHEME) or spec.startswith(("tcp://", "tls://")):
         return DaskExecutor(dask_address(spec), shares_files=shares_store)
     raise UserError(f"--executor {spec}: expected local or dask://HOST:PORT")

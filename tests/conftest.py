@@ -58,3 +58,15 @@ def at_step(scene: dict, dt: float) -> dict:
     out = dict(scene)
     out["simulation"] = dict(scene["simulation"], frames_per_sec=1.0 / dt, simulation_steps=1)
     return out
+
+
+def pytest_configure(config):
+    """Before xdist's workers start, compile the kernels once here (see tests/warm.py). In a worker, numba
+    gets one thread: the workers already share the cores, and threads waiting on a busy core slow all of them
+    (tests that want the threaded kernels ask for them with parallel=True)."""
+    if hasattr(config, "workerinput"):
+        import numba
+        numba.set_num_threads(1)
+    elif getattr(config.option, "numprocesses", None):
+        from tests.warm import warm_kernels
+        warm_kernels()

@@ -1,6 +1,7 @@
 """Kernel-level equivalence: every fast kernel against a plain implementation written here."""
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -79,7 +80,7 @@ def test_serial_and_parallel_runs_agree_bit_for_bit():
     model = make_model(20, 20, orientation=0, self_collision="true")
     runs = []
     for parallel in (False, True):
-        sim = Simulator(model, parallel=parallel)
+        sim = Simulator(model, parallel=parallel, chunks=2 if parallel else None)
         for _ in range(60):
             sim.substep()
         runs.append(sim.state.positions.copy())
@@ -194,7 +195,7 @@ def test_boxes_sharing_a_bucket_stay_apart(mode, buckets):
     assert len(np.unique(h.keys)) > 2 * buckets  # boxes do share buckets
     moved = self_collide(got, model.pinned, model.thickness, float(model.substeps), mode == "neighbours", h.cells,
                          h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
-                         h.local_keys, True)
+                         h.local_keys, h.runs, h.work, True)
     assert moved == want_moved > 10
     if mode == "reference":
         np.testing.assert_array_equal(got, want)
@@ -235,20 +236,31 @@ def test_hash_tables_are_reused():
 
 @pytest.mark.parametrize("name", ["selfCollision", "sphere"])
 @pytest.mark.parametrize("mode", ["true", "neighbours"])
-def test_fused_substep_loop_equals_one_step_at_a_time(name, mode):
-    """Simulator.advance runs a frame's substeps in one compiled call: the same states and counters."""
-    scene, _ = load_scene(name, ["cloth.num_width_points=14", "cloth.num_height_points=12", "cloth.pinned=[]",
+@pytest.mark.parametrize("chunks", [None, 3])
+def test_fused_substep_loop_equals_one_step_at_a_time(name, mode, chunks):
+    """Simulator.advance runs a frame's substeps in one compiled call, on one thread or (chunks) in blocks of
+    rows and shares of the hash's buckets on several: the same states and counters as one step at a time."""
+    scene, _ = load_scene(name, ["cloth.num_width_points=14", "cloth.num_height_points=24", "cloth.pinned=[]",
                                  f"simulation.self_collision={mode}"])
     model = build_model(scene)
-    fused, stepped = Simulator(model), Simulator(model)
-    for _ in range(60):  # through first contact with the object
-        fused.advance(model.substeps)
-        for _ in range(model.substeps):
-            stepped.substep()
-        np.testing.assert_array_equal(fused.state.positions, stepped.state.positions)
-        np.testing.assert_array_equal(fused.state.last_positions, stepped.state.last_positions)
-        np.testing.assert_array_equal(fused.integrator.counters, stepped.integrator.counters)
+    options = {} if chunks is None else {"parallel": True, "chunks": chunks}
+    fused, stepped = Simulator(model, **options), Simulator(model, parallel=False)
+    assert fused.integrator.chunks == (chunks or 1)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)  # every core, even in a test worker given one
+    try:
+        for _ in range(60):  # through first contact with the object
+            fused.advance(model.substeps)
+            for _ in range(model.substeps):
+                stepped.substep()
+            np.testing.assert_array_equal(fused.state.positions, stepped.state.positions)
+            np.testing.assert_array_equal(fused.state.last_positions, stepped.state.last_positions)
+            np.testing.assert_array_equal(fused.integrator.counters, stepped.integrator.counters)
+    finally:
+        numba.set_num_threads(threads)
     assert fused.integrator.counters[1] > 0  # object contacts happened
+    if name == "selfCollision":
+        assert fused.integrator.counters[2] > 0  # and self contacts
 
 
 def test_the_table_pass_and_the_spring_list_pass_agree_with_the_reference():

@@ -7,10 +7,10 @@ collision never creates a false neighbour.
 
 The reference's rule visits masses in index order and each moves at once, so later masses see it. With only
 its own box looked at, a mass reads and moves nothing outside that box: boxes are independent and only the
-order inside each matters. own_box_pass therefore walks bucket by bucket over a contiguous copy of the bucket's
+order inside each matters. own_box_runs therefore walks bucket by bucket over a contiguous copy of the bucket's
 positions (index order within it, as the reference), finds each mass's candidates closer than 2*thickness with
 a branch-free loop that vectorises, and takes the reference's ordered sum only where there are any: the same
-result, bit for bit, as the mass-by-mass walk.
+result, bit for bit, as the mass-by-mass walk. Buckets share no mass, so threads can take a share each.
 
 With "neighbours" a mass also sees the 26 boxes around, so the global index order matters: neighbour_pass
 keeps the mass-by-mass walk, but first screens, at the positions the hash was built from, which masses have any
@@ -95,24 +95,61 @@ def _correction(xi, yi, zi, xj, yj, zj, min_dist, min_dist2):
 
 
 @njit(cache=True, error_model="numpy")
-def own_box_pass(x, pinned, min_dist, substeps, keys, bucket_of, bucket_start, bucket_items, local, local_keys):
-    """The reference rule (own box only), bucket by bucket. local (3, n) float64 and local_keys (n,) int64 are
-    scratch for the positions and keys in bucket order. Returns the number of masses moved. (A screen that
-    finds each bucket's close pairs first, each pair once, measured slower here: the loops are short.)"""
-    n = x.shape[0]
+def bucket_runs(bucket_of, bucket_start, bucket_items, runs, work):
+    """The non-empty buckets in table order: run r holds bucket_items[runs[r]:runs[r + 1]]; work[r] is the
+    pair checks of runs 0..r (sum of k * k), to split them evenly between threads. Returns the run count."""
+    n = bucket_items.shape[0]
+    r = 0
+    start = 0
+    total = 0
+    while start < n:
+        end = bucket_start[bucket_of[bucket_items[start]] + 1]
+        runs[r] = start
+        k = end - start
+        if k > 1:
+            total += k * k
+        work[r] = total
+        r += 1
+        start = end
+    runs[r] = n
+    return r
+
+
+@njit(cache=True, error_model="numpy")
+def split_runs(work, run_count, part, parts):
+    """The first run of part `part` of `parts` with about equal work (part == parts gives run_count)."""
+    if part >= parts:
+        return run_count
+    if part <= 0 or run_count == 0:
+        return 0
+    goal = work[run_count - 1] * part / parts
+    lo, hi = 0, run_count  # the first run whose cumulative work reaches the goal, by bisection
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if work[mid] < goal:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, error_model="numpy")
+def own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, r0, r1, local, local_keys):
+    """The reference rule (own box only) for runs r0..r1-1 (see bucket_runs); runs of different calls share no
+    mass, so calls may go in parallel. local (3, n) float64 and local_keys (n,) int64 are scratch for the
+    positions and keys in bucket order. Returns the number of masses moved. (A screen that finds each
+    bucket's close pairs first, each pair once, measured slower here: the loops are short.)"""
     min_dist2 = min_dist * min_dist
     lx, ly, lz, lk = local[0], local[1], local[2], local_keys
-    for e in range(n):  # each bucket's masses side by side
+    for e in range(runs[r0], runs[r1]):  # each bucket's masses side by side
         i = bucket_items[e]
         lx[e], ly[e], lz[e] = x[i, 0], x[i, 1], x[i, 2]
         lk[e] = keys[i]
     moved = 0
-    start = 0
-    while start < n:
-        end = bucket_start[bucket_of[bucket_items[start]] + 1]
+    for r in range(r0, r1):
+        start, end = runs[r], runs[r + 1]
         k = end - start
         if k < 2:  # alone in its bucket
-            start = end
             continue
         # views from 0: indices the compiler sees are non-negative (no wrap-around test), so loops vectorise
         bx, by, bz, bk = lx[start:end], ly[start:end], lz[start:end], lk[start:end]
@@ -147,7 +184,6 @@ def own_box_pass(x, pinned, min_dist, substeps, keys, bucket_of, bucket_start, b
                 bz[a] = za + cz / count / substeps
                 x[i, 0], x[i, 1], x[i, 2] = bx[a], by[a], bz[a]
                 moved += 1
-        start = end
     return moved
 
 
@@ -228,7 +264,7 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
 
 @njit(cache=True, error_model="numpy")
 def self_collide(x, pinned, thickness, substeps, neighbours, cells, keys, bucket_of, bucket_start, bucket_items,
-                 flagged, dirty, local, local_keys, screen):
+                 flagged, dirty, local, local_keys, runs, work, screen):
     """One self-collision pass over a hash built from x: each mass moves by the average of the corrections
     that would put it 2*thickness from every closer mass in its box (with neighbours, the 27 boxes around),
     divided by the substep count. Returns the number of masses moved."""
@@ -236,5 +272,5 @@ def self_collide(x, pinned, thickness, substeps, neighbours, cells, keys, bucket
     if neighbours:
         return neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items,
                               flagged, dirty, screen)
-    return own_box_pass(x, pinned, min_dist, substeps, keys, bucket_of, bucket_start, bucket_items, local,
-                        local_keys)
+    run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs, work)
+    return own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, 0, run_count, local, local_keys)
