@@ -29,7 +29,10 @@ KEY_MASK = (1 << KEY_BITS) - 1
 
 @njit(cache=True, error_model="numpy")
 def _bucket(ix, iy, iz, mask):
-    h = (ix * 73856093) ^ (iy * 19349663) ^ (iz * 83492791)
+    """Boxes side by side along x get buckets side by side: the masses of neighbouring boxes are neighbours in
+    memory too, so a pass over the table reads the positions nearly in order. (Which boxes share a bucket
+    changes no result: keys are compared.)"""
+    h = ix + iy * 2654435761 + iz * 2246822519  # large odd multipliers: other rows and layers spread out
     return h & mask
 
 
