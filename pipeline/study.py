@@ -16,13 +16,12 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.errors import UserError
+from pipeline.executors import make_executor
 from pipeline.progress import progress
 
 CASES = {  # name -> (built-in scene, overrides)
@@ -65,20 +64,20 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--no-stability", action="store_true", help="skip the stability map")
     p.add_argument("--replot", action="store_true", help="redraw the charts from an existing --out/results.csv")
     p.add_argument("--repeats", type=int, default=2, help="ablation: runs per setting, the cheapest counts")
-    p.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1), help="worker processes")
+    p.add_argument("--workers", type=int, default=max(1, os.cpu_count() or 1),
+                   help="local worker processes, one core each (default: one per core)")
+    p.add_argument("--executor", metavar="local|dask://HOST:PORT", default="local",
+                   help="local worker processes (default) or an existing Dask distributed scheduler, as for sweep")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 # --- inside a worker ----------------------------------------------------------------------------------------
 
-def _init_worker() -> None:
-    import numba
-    numba.set_num_threads(1)  # one core per worker: the pool is the parallelism
-
-
 def run_task(task: dict) -> dict:
     """One simulation run; returns its measurements and final positions (never raises on divergence)."""
+    import numba
+    numba.set_num_threads(1)  # this thread's solves on one core: its CPU time is then the run's cost
     from schemas.scene import load_scene
     from sim import SimulationDiverged, Simulator, build_model
     from sim.energy import total_energy
@@ -96,7 +95,7 @@ def run_task(task: dict) -> dict:
               "grid": model.num_width_points, "diverged": False, "diverged_frame": "", "reason": "",
               "max_strain": 0.0, "width": model.width,
               "weight_scale": model.mass * model.num_masses * float(np.linalg.norm(model.gravity)) * model.width}
-    start, start_cpu = time.perf_counter(), time.process_time()
+    start, start_cpu = time.perf_counter(), time.thread_time()
     try:
         for frame in simulator.frames(frames):
             result["max_strain"] = max(result["max_strain"], frame.stats["max_strain"])
@@ -105,8 +104,8 @@ def run_task(task: dict) -> dict:
     except SimulationDiverged as exc:
         result.update(diverged=True, diverged_frame=exc.frame, reason=exc.reason, positions=None,
                       energy=math.nan, max_strain=math.nan)
-    # CPU time of this single-threaded worker is the cost: on a shared machine, wall time measures the load
-    result["cpu_per_sim_second"] = (time.process_time() - start_cpu) / task["duration"]
+    # the CPU time of this thread is the cost: on a shared machine, wall time measures the load
+    result["cpu_per_sim_second"] = (time.thread_time() - start_cpu) / task["duration"]
     result["wall_per_sim_second"] = (time.perf_counter() - start) / task["duration"]
     return result
 
@@ -118,22 +117,24 @@ def _cost_guess(task: dict) -> float:
     return factor * (task.get("substeps") or 30) * (task.get("grid_guess", 50) ** 2)
 
 
-def run_tasks(tasks: list, workers: int, quiet: bool, desc: str) -> list:
-    """Run tasks in spawned worker processes, the most expensive first so the pool ends together."""
+def run_tasks(tasks: list, args, desc: str) -> list:
+    """Run tasks on the sweep's executor (args.executor, args.workers), the most expensive first so the
+    workers end together."""
     tasks = sorted(tasks, key=_cost_guess, reverse=True)
     results = []
-    context = get_context("spawn")
-    with progress(total=len(tasks), desc=desc, unit="run", disable=quiet) as bar, \
-            ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker) as pool:
-        futures = [pool.submit(run_task, t) for t in tasks]
-        try:
-            for future in as_completed(futures):
-                results.append(future.result())
-                bar.update(1)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+    executor = make_executor(args.executor, args.workers, shares_store=True)
+    try:
+        with progress(total=len(tasks), desc=desc, unit="run", disable=args.quiet) as bar:
+            futures = [executor.submit(t, run=run_task) for t in tasks]
+            try:
+                for future in executor.completed(futures):
+                    results.append(future.result())
+                    bar.update(1)
+            except BaseException:
+                executor.interrupt(futures)
+                raise
+    finally:
+        executor.close()
     return results
 
 
@@ -421,8 +422,7 @@ def run_study(args) -> int:
         if stability:
             args.stability_grid = stability[0]["grid"]
     else:
-        results = score(run_tasks(study_tasks(args, cases, integrators, substeps, ks_values), args.workers,
-                                  args.quiet, "study"))
+        results = score(run_tasks(study_tasks(args, cases, integrators, substeps, ks_values), args, "study"))
         write_csv(results, args.out / "results.csv")
     plot_error_vs_cost(results, cases, integrators, args.out / "error_vs_cost.png")
     if not args.no_stability:
@@ -495,7 +495,7 @@ def run_ablation(args) -> int:
         raise UserError(f"--repeats: at least 1, got {args.repeats}")
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    results = run_tasks(ablation_tasks(args, scenes), args.workers, args.quiet, "ablation")
+    results = run_tasks(ablation_tasks(args, scenes), args, "ablation")
     rows = ablation_rows(results, scenes)
     with (args.out / "ablation.csv").open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))

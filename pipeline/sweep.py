@@ -20,7 +20,7 @@ from pathlib import Path
 
 from pipeline.errors import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
-from pipeline.sweep_executors import make_executor
+from pipeline.executors import make_executor
 from pipeline.sweep_report import measure, write_csv, write_sheet
 from pipeline.sweep_spec import build_sweep, expand, name_variants, preset_names
 

@@ -3,6 +3,8 @@ through worker processes; and the Pareto front."""
 import csv
 import math
 
+import pytest
+
 from pipeline.cli import main
 from pipeline.study import pareto_front
 
@@ -62,6 +64,23 @@ def test_tiny_ablation(tmp_path):
     for row in rows.values():
         assert float(row["with_part"]) > 0 and float(row["without_part"]) > 0
     assert "| pinned2 | collision objects | no |" in (tmp_path / "ablation.md").read_text()
+
+
+@pytest.mark.slow
+def test_the_study_runs_on_a_dask_cluster_as_the_sweep_does(tmp_path):
+    """The same executor as sweeps: an existing Dask scheduler gives the same (deterministic) results."""
+    distributed = pytest.importorskip("distributed")
+    argv = ["study", "--ablation", "--quiet", "--scenes", "pinned2", "--grid", "8", "--duration", "0.1",
+            "--repeats", "1"]
+    assert main([*argv, "--out", str(tmp_path / "local"), "--workers", "1"]) == 0
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  host="127.0.0.1") as cluster:
+        address = cluster.scheduler_address.replace("tcp://", "dask://")
+        assert main([*argv, "--out", str(tmp_path / "dask"), "--executor", address]) == 0
+    local, remote = (read_rows(tmp_path / where / "ablation.csv") for where in ("local", "dask"))
+    changes = [{k: r[k] for k in ("scene", "part", "in_scene", "max_vertex_change_m")} for r in local]
+    assert changes == [{k: r[k] for k in ("scene", "part", "in_scene", "max_vertex_change_m")} for r in remote]
+    assert any(float(c["max_vertex_change_m"]) > 0 for c in changes)
 
 
 def test_bad_arguments(tmp_path, capsys):

@@ -1,7 +1,10 @@
-"""Where a sweep's tasks run: spawned local worker processes, or an existing Dask distributed scheduler.
+"""Where the tasks of a sweep or a study run: spawned local worker processes, or an existing Dask distributed
+scheduler.
 
-Both give the same four calls (submit, completed, interrupt, close) over futures with .result(); a task is a
-plain dict and its result a plain dict, so either can carry it."""
+Both give the same calls (submit, completed, interrupt, abandon, close) over futures with .result(); a task is
+a plain dict, its result a plain dict, and the function that runs it is a module-level one, so either can
+carry it. Local workers take one core each: the tasks are independent, and processes scale better than a
+50x50 solve's threads (2 processes ran a pinned2 sweep 1.5x faster than 1 process with 2 threads)."""
 from __future__ import annotations
 
 import os
@@ -26,8 +29,8 @@ class LocalExecutor:
         for _ in range(workers):  # start every worker now (the pool starts one per task otherwise), so they
             self.pool.submit(os.getpid)  # load their libraries while this process prepares the tasks
 
-    def submit(self, task: dict):
-        return self.pool.submit(run_task, task)
+    def submit(self, task: dict, run=run_task):
+        return self.pool.submit(run, task)
 
     def completed(self, futures):
         return as_completed(futures)
@@ -69,8 +72,9 @@ class DaskExecutor:
             raise UserError(f"--executor {address}: cannot reach the Dask scheduler: {exc}", code=EXIT_FAILURE) \
                 from None
 
-    def submit(self, task: dict):
-        return self.client.submit(run_task, task, pure=False, key=f"clothsim-sweep-{task['log_name']}")
+    def submit(self, task: dict, run=run_task):
+        named = {"key": f"clothsim-sweep-{task['log_name']}"} if "log_name" in task else {}
+        return self.client.submit(run, task, pure=False, **named)
 
     def completed(self, futures):
         from distributed import as_completed as dask_as_completed
@@ -102,8 +106,6 @@ def make_executor(spec: str | None, workers: int | None, shares_store: bool):
         workers = workers or cores
         if workers < 1:
             raise UserError(f"--workers: must be at least 1, got {workers}")
-        # one core per worker, as the study's pool: variants are independent, and processes scale better than
-        # a 50x50 solve's threads (2 processes ran a pinned2 sweep 1.5x faster than 1 process with 2 threads)
         return LocalExecutor(workers, threads=1)
     if spec.startswith(DASK_SCHEME) or spec.startswith(("tcp://", "tls://")):
         return DaskExecutor(dask_address(spec), shares_files=shares_store)
