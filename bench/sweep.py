@@ -8,8 +8,8 @@ start-up (about 0.6 s: numba, the solver, the renderer) is paid once however man
 so the short sweep's speed-up is bounded by it; the longer one shows what the workers themselves scale to."""
 from __future__ import annotations
 
-import contextlib
-import io
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,15 +19,16 @@ VARIANTS = "cloth.ks=1000,2000,5000,10000"
 
 
 def _sweep_seconds(workers: int, frame: int, out: Path) -> float:
-    from pipeline.cli import main
-    argv = ["sweep", "pinned2", "--vary", VARIANTS, "--frame", str(frame), "--size", "160x120",
-            "--workers", str(workers), "--out", str(out), "--force", "--quiet"]
+    """Wall time of the command as a user runs it: a fresh interpreter each time, so nothing a previous sweep
+    started or imported is reused."""
+    argv = [sys.executable, "-m", "pipeline", "sweep", "pinned2", "--vary", VARIANTS, "--frame", str(frame),
+            "--size", "160x120", "--workers", str(workers), "--out", str(out), "--force", "--quiet"]
     started = time.perf_counter()
-    with contextlib.redirect_stdout(io.StringIO()):
-        code = main(argv)
-    if code != 0:
-        raise RuntimeError(f"clothsim {' '.join(argv)} exited {code}")
-    return time.perf_counter() - started
+    result = subprocess.run(argv, capture_output=True, text=True)
+    seconds = time.perf_counter() - started
+    if result.returncode != 0:
+        raise RuntimeError(f"clothsim {' '.join(argv[3:])} exited {result.returncode}: {result.stderr.strip()}")
+    return seconds
 
 
 def _speedup(frame: int, repeats: int, tmp: Path) -> dict:
