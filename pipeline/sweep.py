@@ -228,6 +228,9 @@ def prepare(args) -> SweepRun:
         check_look(sweep)
     variants = expand(sweep)
     name_variants(sweep, variants)
+    if variants and all(v.error for v in variants):  # a misspelt key, say: nothing would run
+        more = f" (and {len(variants) - 1} more variants)" if len(variants) > 1 else ""
+        raise UserError(f"every variant is invalid: {variants[0].error}{more}")
     out = args.out or DEFAULT_OUT / sweep.name
     log_dir = args.store or out / "logs"
     try:

@@ -212,6 +212,13 @@ def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path):
     assert [p.name for p in (tmp_path / "logs").iterdir()] == [quick["log"]]  # no partial log left behind
 
 
+def test_a_key_no_variant_accepts_is_one_line_and_writes_nothing(tmp_path, capsys):
+    assert main(["sweep", "pinned2", "--vary", "cloth.kz=1,2", "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "every variant is invalid" in err[0] and "'kz' was unexpected" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
 def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     code = sweep(tmp_path, *FOUR, "--executor", "dask://127.0.0.1:9", "--no-render")
     assert code == 1
