@@ -1,7 +1,7 @@
 """Where the tasks of a sweep or a study run: local worker processes, or an existing Dask distributed
 scheduler.
 
-Both give the same calls (submit, completed, interrupt, abandon, close) over futures with .result(); a task is
+Both give the same calls (submit, completed, interrupt, close) over futures with .result(); a task is
 a plain dict, its result a plain dict, and the function that runs it is a module-level one, so either can
 carry it. Local workers take one core each: the tasks are independent, and processes scale better than a
 50x50 solve's threads (2 processes ran a pinned2 sweep 1.5x faster than 1 process with 2 threads)."""
@@ -64,13 +64,6 @@ class LocalExecutor:
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
-    def abandon(self) -> None:
-        """Stop workers that have been given no work (the sweep failed before it began)."""
-        for process in list((getattr(self.pool, "_processes", None) or {}).values()):
-            process.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
-
-
 class DaskExecutor:
     """Each task is one Dask task on an existing cluster; the cluster is the user's and stays up."""
 
@@ -98,9 +91,6 @@ class DaskExecutor:
 
     def interrupt(self, futures) -> None:
         self.client.cancel(list(futures))
-
-    def abandon(self) -> None:
-        pass  # the cluster is the user's: nothing of ours runs on it yet
 
     def close(self) -> None:
         self.client.close()

@@ -247,11 +247,7 @@ def run(args) -> int:
     executor = make_executor(args.executor, args.workers, shares_store=args.store is not None)
     unfinished = None
     try:
-        try:
-            state = prepare(args)
-        except BaseException:
-            executor.abandon()  # nothing was submitted: do not wait for the workers to finish starting
-            raise
+        state = prepare(args)
         threads = getattr(executor, "threads", 1)
         tasks, done = state.tasks(executor.shares_files, threads)
         state.measure(done)
