@@ -24,13 +24,13 @@ class VerletIntegrator:
         self.model = model
         self.corrections = Corrections(model, stretch_limit)
         nw, nh = model.num_width_points, model.num_height_points
-        threads = numba.get_num_threads()
+        # (numba.get_num_threads starts numba's threads: asked only when the grid is big enough for them)
         if parallel is None:
-            parallel = threads > 1 and model.num_masses >= PARALLEL_MIN_MASSES
+            parallel = model.num_masses >= PARALLEL_MIN_MASSES and numba.get_num_threads() > 1
         self.parallel = bool(parallel)
         # blocks of rows for the forces (at least 8 rows each) and shares of the hash's buckets
         if chunks is None:
-            chunks = max(1, min(nh // 8, threads)) if self.parallel else 1
+            chunks = max(1, min(nh // 8, numba.get_num_threads())) if self.parallel else 1
         self.chunks = int(chunks)
         self._planes, self._springs, self._forces = springs_scratch(nw, nh, self.chunks)  # margins stay 0
         self._rest = padded_rest(model.direction_rest, model.direction_ks)
