@@ -49,7 +49,8 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--out", type=Path, metavar="DIR", help="output folder (default out/sweeps/NAME)")
     p.add_argument("--executor", metavar="local|dask://HOST:PORT", default="local",
                    help="local worker processes (default) or an existing Dask distributed scheduler")
-    p.add_argument("--workers", type=int, metavar="N", help="local worker processes, one core each (default: one per core)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="local worker processes, one core each (default: one per core)")
     p.add_argument("--store", type=Path, metavar="DIR",
                    help="a folder every worker and this machine see at the same path, where logs are written "
                         "and cached; without it Dask workers send each log back")

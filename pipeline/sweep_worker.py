@@ -1,8 +1,9 @@
 """One sweep task, run in a worker process (local pool or Dask): simulate a variant's log, render its tiles.
 
 The simulation loop is simulate.py's (build_model -> Simulator -> LogWriter, from the scene the main process
-loaded and validated, so a remote worker needs no scene file) without its signal handling, which only works on a main thread and Dask runs tasks on worker threads. A local worker's SIGINT
-handler sets a flag the loop checks, so Ctrl-C ends a run at a frame boundary. Logs are written to NAME.part
+loaded and validated, so a remote worker needs no scene file) without its signal handling, which only works
+on a main thread, and Dask runs tasks on worker threads. A local worker's SIGINT handler sets a flag the loop
+checks, so Ctrl-C ends a run at a frame boundary. Logs are written to NAME.part
 and renamed when done, so a log under its real name is always a finished one.
 """
 from __future__ import annotations

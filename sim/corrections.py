@@ -29,6 +29,7 @@ class SelfCollisionTables:
         self.bucket_items = np.zeros(n, dtype=np.int64)
         self.local = np.zeros((3, n))  # positions and keys in bucket order (the own-box pass)
         self.local_keys = np.zeros(n, dtype=np.int64)
+        self.local_hits = np.zeros(n, dtype=np.int64)
         self.runs = np.zeros(n + 1, dtype=np.int64)  # the non-empty buckets, and their cumulative pair work
         self.work = np.zeros(n + 1, dtype=np.int64)
         self.flagged = np.zeros(n, dtype=np.uint8)
@@ -54,7 +55,7 @@ class Corrections:
         build_hash(x, m.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
         h.last_moved = self_collide(x, m.pinned, m.thickness, float(m.substeps), m.self_collision == "neighbours",
                                     h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged,
-                                    h.dirty, h.local, h.local_keys, h.runs, h.work,
+                                    h.dirty, h.local, h.local_keys, h.local_hits, h.runs, h.work,
                                     screen_worthwhile(x.shape[0], h.last_moved))
         return h.last_moved
 

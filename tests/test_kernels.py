@@ -195,7 +195,7 @@ def test_boxes_sharing_a_bucket_stay_apart(mode, buckets):
     assert len(np.unique(h.keys)) > 2 * buckets  # boxes do share buckets
     moved = self_collide(got, model.pinned, model.thickness, float(model.substeps), mode == "neighbours", h.cells,
                          h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
-                         h.local_keys, h.runs, h.work, True)
+                         h.local_keys, h.local_hits, h.runs, h.work, True)
     assert moved == want_moved > 10
     if mode == "reference":
         np.testing.assert_array_equal(got, want)

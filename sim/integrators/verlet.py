@@ -67,7 +67,7 @@ class VerletIntegrator:
             self._forces,
             c.hash is not None, m.self_collision == "neighbours", m.hash_box, m.thickness, float(m.substeps),
             h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local, h.local_keys,
-            h.runs, h.work, last_moved,
+            h.local_hits, h.runs, h.work, last_moved,
             c.has_objects, m.planes, m.spheres, c._contacts,
             c.stretch_limit, c.stretch, last_corrected,
             c.counters)

@@ -65,8 +65,9 @@ def _excess(ax, ay, az, bx, by, bz, limit, limit2, a_pinned, b_pinned):
 def plain_pass(x, pinned, partner, limit, limit2):
     """Every spring that takes part, in creation order: owner by owner, in slot order. The owner's position
     stays in registers across its springs (a correction updates them and x; its partners are earlier masses,
-    so no other spring moves it meanwhile), so a spring loads only its partner, and the pinned flags only when it needs a correction.
-    The slot tables are read as (N, 6) so that every index is provably non-negative (no wraparound code)."""
+    so no other spring moves it meanwhile), so a spring loads only its partner, and the pinned flags only when
+    it needs a correction. The slot tables are read as (N, 6) so that every index is provably non-negative (no
+    wraparound code)."""
     n = x.shape[0]
     partner = partner.reshape((n, SLOTS))
     limit = limit.reshape((n, SLOTS))

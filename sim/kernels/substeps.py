@@ -30,7 +30,8 @@ def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects,
     True when the result is in (y, y_last)."""
     pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc = springs
     self_collision, neighbours, box, thickness, substeps, last_moved = hashing
-    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, runs, work = tables
+    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, local_hits, runs, work = \
+        tables
     has_objects, object_planes, spheres, contacts = objects
     stretch, stretch_tables, last_corrected = limit
     nh, nw = planes.shape[1] - 2 * PAD, planes.shape[2] - 2 * PAD
@@ -59,7 +60,8 @@ def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects,
                 for part in prange(chunks):
                     moved += own_box_runs(dst, pinned, 2.0 * thickness, substeps, keys, bucket_items, runs,
                                           split_runs(work, run_count, part, chunks),
-                                          split_runs(work, run_count, part + 1, chunks), local, local_keys)
+                                          split_runs(work, run_count, part + 1, chunks), local, local_keys,
+                                          local_hits)
             last_moved[0] = moved
             counters[2] += moved
         if has_objects:
@@ -79,14 +81,15 @@ def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects,
 def verlet_substeps(count, chunks, x, x_last, y, y_last,
                     pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc,
                     self_collision, neighbours, box, thickness, substeps,
-                    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, runs,
-                    work, last_moved, has_objects, object_planes, spheres, contacts, stretch, stretch_tables,
-                    last_corrected, counters):
+                    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys,
+                    local_hits, runs, work, last_moved, has_objects, object_planes, spheres, contacts, stretch,
+                    stretch_tables, last_corrected, counters):
     """_run on one thread (the chunks run one after another)."""
     return _run(count, chunks, x, x_last, y, y_last,
                 (pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc),
                 (self_collision, neighbours, box, thickness, substeps, last_moved),
-                (cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, runs, work),
+                (cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, local_hits,
+                 runs, work),
                 (has_objects, object_planes, spheres, contacts), (stretch, stretch_tables, last_corrected),
                 counters)
 
@@ -96,13 +99,14 @@ def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last,
                              pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc,
                              self_collision, neighbours, box, thickness, substeps,
                              cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys,
-                             runs, work, last_moved, has_objects, object_planes, spheres, contacts, stretch,
-                             stretch_tables, last_corrected, counters):
+                             local_hits, runs, work, last_moved, has_objects, object_planes, spheres, contacts,
+                             stretch, stretch_tables, last_corrected, counters):
     """_run with its chunks on numba's threads."""
     return _run(count, chunks, x, x_last, y, y_last,
                 (pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc),
                 (self_collision, neighbours, box, thickness, substeps, last_moved),
-                (cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, runs, work),
+                (cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, local_hits,
+                 runs, work),
                 (has_objects, object_planes, spheres, contacts), (stretch, stretch_tables, last_corrected),
                 counters)
 
