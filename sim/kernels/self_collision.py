@@ -150,6 +150,7 @@ def own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, r0, r1
         lx[e], ly[e], lz[e] = x[i, 0], x[i, 1], x[i, 2]
         lk[e] = keys[i]
     moved = 0
+    base = runs[r0]
     for r in range(r0, r1):
         start, end = runs[r], runs[r + 1]
         k = end - start
@@ -157,7 +158,7 @@ def own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, r0, r1
             continue
         # views from 0: indices the compiler sees are non-negative (no wrap-around test), so loops vectorise
         bx, by, bz, bk = lx[start:end], ly[start:end], lz[start:end], lk[start:end]
-        bh = local_hits[start:end]
+        bh = local_hits[base:base + k]  # the start of this call's own range, reused: it stays in cache
         for a in range(k):
             i = bucket_items[start + a]
             if pinned[i]:
