@@ -6,7 +6,8 @@
   spacing so every size has the same contact density (the per-mass work is then comparable: O(n) means the
   cost grows like the mass count), and the hash build alone;
 - real time: simulated seconds per wall second of each reference scene at its own 50x50, 30 substeps per
-  frame, through Simulator.frames (per-frame diagnostics included, no log), with and without self-collision.
+  frame, through Simulator.frames (per-frame diagnostics included, no log), with and without self-collision,
+  on as many threads as numba has (NUMBA_NUM_THREADS=1 for one), the best of 3 runs.
 """
 from __future__ import annotations
 
@@ -85,16 +86,20 @@ def hash_cost(n: int, quick: bool) -> dict:
             "build_us_per_substep": _timed(build, min_s, reps) * 1e6, "masses": n * n}
 
 
-def real_time_factor(name: str, self_collision: bool, seconds: float) -> float:
+def real_time_factor(name: str, self_collision: bool, seconds: float, repeats: int = 3) -> float:
+    """The best of `repeats` runs: a run is a fraction of a second, so one burst of load elsewhere moves it."""
     scene, _ = load_scene(name, [f"simulation.self_collision={'true' if self_collision else 'false'}"])
     model = build_model(scene)
     frames = int(round(seconds * model.frames_per_sec)) + 1
     for _ in Simulator(model).frames(2):  # compile or load the kernels outside the timing
         pass
-    start = time.perf_counter()
-    for _ in Simulator(model).frames(frames):
-        pass
-    return (frames - 1) / model.frames_per_sec / (time.perf_counter() - start)
+    best = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in Simulator(model).frames(frames):
+            pass
+        best = max(best, (frames - 1) / model.frames_per_sec / (time.perf_counter() - start))
+    return best
 
 
 def run(quick: bool = False) -> dict:
@@ -119,8 +124,8 @@ def run(quick: bool = False) -> dict:
     seconds = 1.0 / 3.0 if quick else 1.0
     print(f"real-time factor, 50x50 reference scenes ({seconds:.2g} s simulated)")
     for name in builtin_scene_names():
-        on = real_time_factor(name, True, seconds)
-        off = real_time_factor(name, False, seconds)
+        on = real_time_factor(name, True, seconds, 1 if quick else 3)
+        off = real_time_factor(name, False, seconds, 1 if quick else 3)
         results["real_time"][name] = {"self_collision": on, "no_self_collision": off}
         print(f"  {name:14s} self-collision {on:6.2f}x   without {off:6.2f}x")
     results["load_average_after"] = os.getloadavg()[0]
