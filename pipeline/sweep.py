@@ -244,7 +244,7 @@ def prepare(args) -> SweepRun:
 
 def run(args) -> int:
     started = time.perf_counter()
-    # first: local workers start now and load their libraries while this process prepares the sweep
+    # first, so that local workers are ready by the time the tasks are
     executor = make_executor(args.executor, args.workers, shares_store=args.store is not None)
     unfinished = None
     try:

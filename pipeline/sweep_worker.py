@@ -23,10 +23,10 @@ _STOP = threading.Event()
 
 
 def init_local_worker(threads: int) -> None:
-    """Pool initializer: a share of the cores for numba and llvmpipe; Ctrl-C asks the run to stop. The pool
-    starts its workers before the main process has prepared the tasks, so what every task needs is loaded
-    here, meanwhile: the solver, log and renderer libraries, and numba's compiler, whose first cached function
-    takes about 0.1 s to load."""
+    """Pool initializer: `threads` cores (one, from make_executor) for numba and llvmpipe; Ctrl-C asks the run
+    to stop. What every task needs is loaded here, before the first task comes: the solver, log and renderer
+    libraries (already there in a worker forked from the preloaded fork server; imported anew in a spawned
+    one), and numba's compiler, whose first cached function takes about 0.1 s to load."""
     os.environ.setdefault("LP_NUM_THREADS", str(threads))
     import numba
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))

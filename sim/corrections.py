@@ -27,7 +27,7 @@ class SelfCollisionTables:
         self.bucket_of = np.zeros(n, dtype=np.int64)
         self.bucket_start = np.zeros(table + 1, dtype=np.int64)
         self.bucket_items = np.zeros(n, dtype=np.int64)
-        self.local = np.zeros((3, n))  # positions and keys in bucket order (the own-box pass)
+        self.local = np.zeros((3, n))  # the own-box pass: positions, keys, candidate flags in bucket order
         self.local_keys = np.zeros(n, dtype=np.int64)
         self.local_hits = np.zeros(n, dtype=np.int64)
         self.runs = np.zeros(n + 1, dtype=np.int64)  # the non-empty buckets, and their cumulative pair work

@@ -63,13 +63,14 @@ class VerletIntegrator:
         kernel = verlet_substeps_parallel if self.parallel else verlet_substeps
         in_scratch = kernel(
             count, self.chunks, state.positions, state.last_positions, scratch.positions, scratch.last_positions,
-            m.pinned, self._planes, self._rest, self._ks, self._external, m.mass, 1.0 - m.damping, dt, self._springs,
-            self._forces,
-            c.hash is not None, m.self_collision == "neighbours", m.hash_box, m.thickness, float(m.substeps),
-            h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local, h.local_keys,
-            h.local_hits, h.runs, h.work, last_moved,
-            c.has_objects, m.planes, m.spheres, c._contacts,
-            c.stretch_limit, c.stretch, last_corrected,
+            (m.pinned, self._planes, self._rest, self._ks, self._external, m.mass, 1.0 - m.damping, dt,
+             self._springs, self._forces),
+            (c.hash is not None, m.self_collision == "neighbours", m.hash_box, m.thickness, float(m.substeps),
+             last_moved),
+            (h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
+             h.local_keys, h.local_hits, h.runs, h.work),
+            (c.has_objects, m.planes, m.spheres, c._contacts),
+            (c.stretch_limit, c.stretch, last_corrected),
             c.counters)
         h.last_moved = int(last_moved[0])
         c.last_corrected = int(last_corrected[0])

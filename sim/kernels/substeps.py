@@ -23,8 +23,8 @@ from sim.kernels.springs import PAD, forces_verlet_rows, to_planes_row
 @njit(cache=True, error_model="numpy", inline="always")
 def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters):
     """`count` substeps from (x, x_last), ping-ponging with (y, y_last); the arguments of each stage come as a
-    tuple (over 30 arguments, Python passes a call's arguments as *args, which numba cannot inline).
-    springs_buf and acc hold one block per chunk. counters[0..2] += constraint corrections, object contacts,
+    tuple (see VerletIntegrator.advance for their order; over 30 arguments, Python passes a call's arguments as
+    *args, which numba cannot inline). springs_buf and acc hold one block per chunk. counters[0..2] += constraint corrections, object contacts,
     self contacts. last_moved[0] / last_corrected[0]: what the last self-collision / stretch pass changed (the
     former decides whether a "neighbours" pass screens first, see self_collision.screen_worthwhile). Returns
     True when the result is in (y, y_last)."""
@@ -78,37 +78,16 @@ def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects,
 
 
 @njit(cache=True, error_model="numpy")
-def verlet_substeps(count, chunks, x, x_last, y, y_last,
-                    pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc,
-                    self_collision, neighbours, box, thickness, substeps,
-                    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys,
-                    local_hits, runs, work, last_moved, has_objects, object_planes, spheres, contacts, stretch,
-                    stretch_tables, last_corrected, counters):
+def verlet_substeps(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters):
     """_run on one thread (the chunks run one after another)."""
-    return _run(count, chunks, x, x_last, y, y_last,
-                (pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc),
-                (self_collision, neighbours, box, thickness, substeps, last_moved),
-                (cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, local_hits,
-                 runs, work),
-                (has_objects, object_planes, spheres, contacts), (stretch, stretch_tables, last_corrected),
-                counters)
+    return _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last,
-                             pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc,
-                             self_collision, neighbours, box, thickness, substeps,
-                             cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys,
-                             local_hits, runs, work, last_moved, has_objects, object_planes, spheres, contacts,
-                             stretch, stretch_tables, last_corrected, counters):
+def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit,
+                             counters):
     """_run with its chunks on numba's threads."""
-    return _run(count, chunks, x, x_last, y, y_last,
-                (pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc),
-                (self_collision, neighbours, box, thickness, substeps, last_moved),
-                (cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, local_hits,
-                 runs, work),
-                (has_objects, object_planes, spheres, contacts), (stretch, stretch_tables, last_corrected),
-                counters)
+    return _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters)
 
 
 CALLEE_FILES = ("collisions.py", "constraint.py", "self_collision.py", "springs.py")
