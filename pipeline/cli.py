@@ -35,7 +35,7 @@ def build_parser(argv=()) -> argparse.ArgumentParser:
         prog="clothsim",
         description="CS184 ClothSim as a pipeline: simulate a scene to an MCAP log, replay it in rerun, "
                     "re-render it headlessly.")
-    parser.add_argument("--version", action="version", version=f"clothsim {_version()}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     chosen = chosen_command(argv)
     for name, (module_name, help_line) in COMMANDS.items():
@@ -44,6 +44,18 @@ def build_parser(argv=()) -> argparse.ArgumentParser:
         else:
             sub.add_parser(name, help=help_line, add_help=False)
     return parser
+
+
+class _VersionAction(argparse.Action):
+    """--version, whose number is looked up only when asked for (importlib.metadata costs every command 25 ms)."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="show the program's version number and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"clothsim {_version()}")
+        parser.exit()
 
 
 def _version() -> str:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 
 from pipeline.errors import EXIT_FAILURE, UserError
@@ -18,20 +19,23 @@ from pipeline.sweep_worker import init_local_worker, run_task
 DASK_SCHEME = "dask://"
 
 
-# What every worker needs, imported once in the fork server that the workers are forked from
-PRELOAD = ["numba", "numpy", "pipeline.render", "pipeline.simulate", "pipeline.sweep_worker"]
+# Imported once in the fork server the workers are forked from: their libraries and numba's compiler
+PRELOAD = ["pipeline.worker_preload"]
 
 
 def _worker_context():
-    """Workers forked from a fork server that has imported their libraries, instead of spawned ones that each
-    import them again (2 workers' sweep of 4 x 91 frames: 1.8 s against 2.1 s). The server itself never makes
-    an EGL context or starts numba's threads, the two things that do not survive a fork. Where there is no
-    fork server, spawned workers."""
+    """Workers forked from a fork server that has loaded what they need, instead of spawned ones that each
+    load it again (about 0.45 s: numba, its compiler, the solver and the renderer). The server itself never
+    makes an EGL context or starts numba's threads, the two things that do not survive a fork. It is started
+    here, at once, so that it loads while this process prepares the tasks. Where there is no fork server,
+    spawned workers."""
     try:
         context = get_context("forkserver")
     except ValueError:
         return get_context("spawn")
     context.set_forkserver_preload(PRELOAD)
+    from multiprocessing import forkserver
+    forkserver.ensure_running()
     return context
 
 
@@ -42,11 +46,13 @@ class LocalExecutor:
         self.workers, self.threads = workers, threads
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=_worker_context(),
                                         initializer=init_local_worker, initargs=(threads,))
-        for _ in range(workers):  # start every worker now (the pool starts one per task otherwise), so they
-            self.pool.submit(os.getpid)  # load their libraries while this process prepares the tasks
 
     def submit(self, task: dict, run=run_task):
-        return self.pool.submit(run, task)
+        try:
+            return self.pool.submit(run, task)
+        except (BrokenProcessPool, EOFError, OSError) as exc:  # the fork server or a worker died at start
+            raise UserError(f"--executor local: the worker processes could not start "
+                            f"({exc.__class__.__name__}: {exc})", code=EXIT_FAILURE) from None
 
     def completed(self, futures):
         return as_completed(futures)

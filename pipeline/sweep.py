@@ -19,9 +19,7 @@ import time
 from pathlib import Path
 
 from pipeline.errors import EXIT_FAILURE, EXIT_INTERRUPTED, UserError
-from pipeline.progress import progress
 from pipeline.executors import make_executor
-from pipeline.sweep_report import measure, write_csv, write_sheet
 from pipeline.sweep_spec import build_sweep, expand, name_variants, preset_names
 
 DEFAULT_OUT = Path("out/sweeps")
@@ -119,8 +117,8 @@ class SweepRun:
                     done += members
                     continue
             task = {"log_name": log_name, "scene": members[0].scene, "source": self.source,
-                    "frames": self.sweep.frames, "simulate": not cached, "renders": list(renders.values()),
-                    "threads": threads, "log_path": str(log_path.resolve()) if shares_files else None}
+                    "frames": self.sweep.frames, "measure_frame": self.sweep.frame, "simulate": not cached,
+                    "renders": list(renders.values()), "threads": threads, "log_path": str(log_path.resolve()) if shares_files else None}
             if cached:
                 from schemas.log import open_log
                 task["frame_count"] = open_log(log_path).frame_count
@@ -145,14 +143,19 @@ class SweepRun:
         self.tile_dir.mkdir(parents=True, exist_ok=True)
         for name, data in result.get("tiles", {}).items():
             _write_atomic(self.tile_dir / name, data)
-        self.measure(members, result.get("render_errors", {}))
+        self.measure(members, result.get("render_errors", {}), result.get("measures"))
 
-    def measure(self, members, render_errors=None) -> None:
+    def measure(self, members, render_errors=None, measures=None) -> None:
+        """The variants' figures: those the task measured, or read here from the log (cached variants)."""
+        from pipeline.sweep_report import measure
         for v in members:
-            try:
-                v.result.update(measure(self.log_dir / v.log_name, self.sweep.frame))
-            except Exception as exc:  # an unreadable log is this variant's failure, not the sweep's
-                v.result.update(outcome="failed", reason=f"cannot read {v.log_name}: {exc}")
+            if measures is not None:
+                v.result.update(measures)
+            else:
+                try:
+                    v.result.update(measure(self.log_dir / v.log_name, self.sweep.frame))
+                except Exception as exc:  # an unreadable log is this variant's failure, not the sweep's
+                    v.result.update(outcome="failed", reason=f"cannot read {v.log_name}: {exc}")
             v.result.setdefault("cached", False)
             if render_errors and v.tile_name in render_errors:
                 v.result["render_error"] = render_errors[v.tile_name]
@@ -160,6 +163,7 @@ class SweepRun:
                                       ).strip()
 
     def write(self) -> list:
+        from pipeline.sweep_report import write_csv, write_sheet
         self.out.mkdir(parents=True, exist_ok=True)
         written = [self.out / "results.csv"]
         write_csv(self.sweep, self.variants, written[0])
@@ -172,6 +176,7 @@ class SweepRun:
 def execute(state: SweepRun, executor, tasks, quiet: bool):
     """Run the tasks; after Ctrl-C returns the futures it left unfinished (None if it came to no Ctrl-C), for
     after the executor closes."""
+    from pipeline.progress import progress
     with progress(total=len(state.variants), desc=f"sweep {state.sweep.name}", unit="variant",
                   disable=quiet) as bar:
         bar.update(len(state.variants) - sum(len(m) for _, m in tasks))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import functools
 import io
 import os
 import sys
@@ -24,9 +25,9 @@ _STOP = threading.Event()
 
 def init_local_worker(threads: int) -> None:
     """Pool initializer: `threads` cores (one, from make_executor) for numba and llvmpipe; Ctrl-C asks the run
-    to stop. What every task needs is loaded here, before the first task comes: the solver, log and renderer
-    libraries (already there in a worker forked from the preloaded fork server; imported anew in a spawned
-    one), and numba's compiler, whose first cached function takes about 0.1 s to load."""
+    to stop. A worker forked from the fork server has its libraries and numba's compiler loaded already
+    (pipeline/worker_preload.py); a spawned one loads them here, before its first task, about 0.45 s. The
+    first kernel call starts numba's threads, which only a worker may do: they do not survive a fork."""
     os.environ.setdefault("LP_NUM_THREADS", str(threads))
     import numba
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
@@ -87,8 +88,10 @@ def simulate(scene: dict, source: str, frames: int, out: Path) -> tuple[str, str
     return status, reason, writer.frames_written
 
 
-def _render_parser():
-    """The CLI's parser for `render` (which imports only that stage)."""
+@functools.cache
+def render_parser():
+    """The CLI's parser for `render` (which imports only that stage); built once a worker (or once in the fork
+    server), since argparse takes some 50 ms the first time."""
     from pipeline.cli import build_parser
     return build_parser(["render"])
 
@@ -99,7 +102,7 @@ def render_tile(log_path: Path, frame: int, args: list) -> bytes:
     with tempfile.TemporaryDirectory(prefix="clothsim-tile-") as tmp:
         argv = ["render", str(log_path), "--frames", str(frame), "--out", tmp, "--quiet", *args]
         try:
-            parsed = _render_parser().parse_args(argv)
+            parsed = render_parser().parse_args(argv)
             with contextlib.redirect_stdout(io.StringIO()):
                 parsed.func(parsed)
         except UserError as exc:
@@ -146,6 +149,12 @@ def run_task(task: dict) -> dict:
                 return result
             if returning:
                 result["log_bytes"] = log_path.read_bytes()
+        if "measure_frame" in task:  # here, beside the log, rather than by the sweep reading every log back
+            from pipeline.sweep_report import measure
+            try:
+                result["measures"] = measure(log_path, task["measure_frame"])
+            except Exception as exc:
+                result["measures"] = {"outcome": "failed", "reason": f"cannot read {task['log_name']}: {exc}"}
         for render in task["renders"]:
             frame = shown_frame(render["frame"], frame_count)
             if frame is None:
