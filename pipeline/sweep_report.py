@@ -142,7 +142,8 @@ def write_sheet(sweep, variants, tile_dir: Path, path: Path) -> None:
                               title_height + rows * (th + caption_height) + (rows + 1) * GAP), SHEET_BACKGROUND)
     draw = ImageDraw.Draw(sheet)
     varied = {k for a in sweep.axes for k in a.keys}
-    title = f"{sweep.name}: {sweep.scene}, frame {sweep.frame}" + \
+    named = sweep.name if sweep.name == str(sweep.scene) else f"{sweep.name}: {sweep.scene}"  # once, not twice
+    title = f"{named}, frame {sweep.frame}" + \
         ("" if "render.shader" in varied else f", {sweep.shader} shader")
     draw.text((GAP, 6), fit_text(draw, title, title_font, sheet.width - 2 * GAP), fill=TEXT, font=title_font)
     if sweep.description:
