@@ -129,13 +129,15 @@ class SweepRun:
 
     def accept(self, members, result: dict) -> None:
         """Store what a task sent back and measure its variants from the log."""
-        if result.get("simulated"):
-            self.simulated += 1
         status = result.get("status")
         if status in ("failed", "interrupted"):
+            reason = result.get("reason") or ("stopped by Ctrl-C before its last frame" if status == "interrupted"
+                                              else "")
             for v in members:
-                v.result.update(outcome=status, reason=result.get("reason", ""))
+                v.result.update(outcome=status, reason=reason)
             return
+        if result.get("simulated"):  # a log written now, not a run that stopped without one
+            self.simulated += 1
         log_path = self.log_dir / result["log_name"]
         if result.get("log_bytes") is not None:
             log_path.parent.mkdir(parents=True, exist_ok=True)

@@ -201,14 +201,15 @@ def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path):
         while not list((tmp_path / "logs").glob("*steps=1.mcap")) and time.monotonic() < deadline:
             time.sleep(0.2)  # the one-substep variant finishes first; the other runs on
         process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=60)
+        out, err = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
     assert process.returncode == 130, err
     quick, slow = rows(tmp_path)
     assert quick["outcome"] == "complete" and (tmp_path / "logs" / quick["log"]).exists()
-    assert slow["outcome"] == "interrupted"
+    assert slow["outcome"] == "interrupted" and "Ctrl-C" in slow["reason"]
+    assert "1 simulated" in out  # the stopped run wrote no log and is not counted
     assert [p.name for p in (tmp_path / "logs").iterdir()] == [quick["log"]]  # no partial log left behind
 
 
