@@ -115,7 +115,7 @@ def dask_address(text: str) -> str:
 def make_executor(spec: str | None, workers: int | None, shares_store: bool):
     if spec in (None, "", "local"):
         cores = os.cpu_count() or 1
-        workers = workers or cores
+        workers = cores if workers is None else workers
         if workers < 1:
             raise UserError(f"--workers: must be at least 1, got {workers}")
         return LocalExecutor(workers, threads=1)

@@ -271,7 +271,7 @@ def run(args) -> int:
     written = state.write()
     outcomes = [v.result["outcome"] for v in variants]
     counts = ", ".join(f"{outcomes.count(k)} {k}" for k in dict.fromkeys(outcomes))
-    print(f"sweep {sweep.name}: {len(variants)} variants ({counts}); {state.simulated} simulated, "
+    print(f"sweep {sweep.name}: {len(variants)} variant{'s' if len(variants) != 1 else ''} ({counts}); {state.simulated} simulated, "
           f"{state.cached} cached, in {time.perf_counter() - started:.1f} s -> {', '.join(map(str, written))}")
     if unfinished is not None:
         print("clothsim sweep: interrupted; finished logs are kept", file=sys.stderr)

@@ -230,6 +230,8 @@ def test_bad_input_is_refused_before_anything_runs(tmp_path, capsys):
     assert sweep(tmp_path, "nosuch", "--vary", "cloth.ks=1,2") == 2
     assert sweep(tmp_path, "pinned2", "--vary", "render.shader=bump,glitter") == 2
     assert sweep(tmp_path, "pinned2", "--vary", "cloth.ks=1,2", "--frame", "5", "--frames", "3") == 2
+    assert sweep(tmp_path, "pinned2", "--vary", "cloth.ks=1,2", "--workers", "0") == 2
     err = capsys.readouterr().err
     assert "nosuch: no such scene" in err and "unknown shader 'glitter'" in err and "--frames" in err
+    assert "--workers: must be at least 1, got 0" in err
     assert not list(tmp_path.rglob("*.mcap"))
