@@ -85,15 +85,20 @@ def apply_overrides(raw: dict, overrides) -> dict:
     return scene
 
 
-def _check_finite(node, path, origin):
+class _NotFinite(Exception):
+    def __init__(self, path, value):
+        self.path, self.value = path, value
+
+
+def _check_finite(node, path):
     if isinstance(node, float) and not math.isfinite(node):
-        raise SceneError(f"{origin}: {_key_path(path)}: {node} is not a finite number")
+        raise _NotFinite(path, node)
     if isinstance(node, dict):
         for k, v in node.items():
-            _check_finite(v, path + [k], origin)
+            _check_finite(v, path + [k])
     elif isinstance(node, list):
         for i, v in enumerate(node):
-            _check_finite(v, path + [i], origin)
+            _check_finite(v, path + [i])
 
 
 def _fill_defaults(scene: dict) -> dict:
@@ -110,25 +115,47 @@ def _fill_defaults(scene: dict) -> dict:
     return scene
 
 
-def validate_scene(raw: object, origin: str = "<scene>") -> dict:
-    """Validate a parsed scene and return it normalised; raise SceneError naming origin and key path."""
+def _blame(origin: str, path, overrides) -> str:
+    """The origin of a bad value at key `path`: the override that set it (or made the object it is in),
+    else the file. A user who typed --set cloth.ks=-5 is told so, not sent to a file that says 5000."""
+    path = list(path)
+    for text in reversed(overrides):  # the last override of a key is the one that counts
+        parts, _ = parse_override(text)
+        n = min(len(parts), len(path))
+        if parts[:n] == path[:n] and n:
+            return f"{origin}, with {text.strip()}"
+    return origin
+
+
+def validate_scene(raw: object, origin: str = "<scene>", overrides=()) -> dict:
+    """Validate a parsed scene and return it normalised; raise SceneError naming origin and key path (and
+    the override, of `overrides` applied to the file, that set a bad value)."""
     import jsonschema  # here: the stages that only read logs never validate a scene, and it takes 40 ms
     validator = jsonschema.Draft202012Validator(scene_schema())
     error = jsonschema.exceptions.best_match(validator.iter_errors(raw))
     if error is not None:
         message = error.message if len(error.message) <= 160 else error.message[:157] + "..."
-        raise SceneError(f"{origin}: {_key_path(error.absolute_path)}: {message}")
-    _check_finite(raw, [], origin)
+        where = _blame(origin, error.absolute_path, overrides)
+        raise SceneError(f"{where}: {_key_path(error.absolute_path)}: {message}")
+    try:
+        _check_finite(raw, [])
+    except _NotFinite as exc:
+        raise SceneError(f"{_blame(origin, exc.path, overrides)}: {_key_path(exc.path)}: {exc.value} is not a "
+                         f"finite number") from None
     scene = _fill_defaults(copy.deepcopy(raw))
     cloth = scene["cloth"]
     nw, nh = cloth["num_width_points"], cloth["num_height_points"]
     for i, (x, y) in enumerate(cloth["pinned"]):
-        if x >= nw or y >= nh:
-            raise SceneError(f"{origin}: cloth.pinned[{i}]: [{x}, {y}] is off the {nw}x{nh} grid")
+        if x >= nw or y >= nh:  # a grid made smaller is as much to blame as the pin
+            where = _blame(origin, ["cloth", "pinned", i], overrides)
+            if where == origin:
+                where = _blame(origin, ["cloth", "num_width_points" if x >= nw else "num_height_points"], overrides)
+            raise SceneError(f"{where}: cloth.pinned[{i}]: [{x}, {y}] is off the {nw}x{nh} grid")
     for i, plane in enumerate(scene["plane"]):
         norm = math.sqrt(sum(c * c for c in plane["normal"]))
         if not norm > 0 or not math.isfinite(norm):
-            raise SceneError(f"{origin}: plane[{i}].normal: must be a non-zero vector")
+            raise SceneError(f"{_blame(origin, ['plane', i, 'normal'], overrides)}: plane[{i}].normal: must be a "
+                             f"non-zero vector")
         plane["normal"] = [c / norm for c in plane["normal"]]
     return scene
 
@@ -152,4 +179,4 @@ def load_scene(name_or_path: str | Path, overrides=()) -> tuple[dict, Path]:
         if not isinstance(raw, dict):
             raise SceneError(f"{path}: (top level): must be an object")
         raw = apply_overrides(raw, overrides)
-    return validate_scene(raw, str(path)), path
+    return validate_scene(raw, str(path), overrides), path

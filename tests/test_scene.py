@@ -38,6 +38,29 @@ def test_overrides_reach_any_key_and_parse_json_values():
     assert scene["simulation"]["gravity"] == [0, -1, 0]
 
 
+@pytest.mark.parametrize("overrides, blamed, field", [
+    (["cloth.ks=-5"], "with cloth.ks=-5", "cloth.ks"),
+    (["cloth.ks=NaN"], "with cloth.ks=NaN", "not a finite number"),
+    (["cloth.num_width_points=10"], "with cloth.num_width_points=10", "cloth.pinned[1]"),  # shrinks the grid
+    (["cloth.ks=1", "simulation.frames_per_sec=0"], "with simulation.frames_per_sec=0", "frames_per_sec"),
+])
+def test_a_bad_override_is_named_rather_than_the_file(overrides, blamed, field):
+    with pytest.raises(SceneError) as caught:
+        load_scene("pinned2", overrides)
+    message = str(caught.value)
+    assert message.startswith(str(REPO / "scenes" / "pinned2.json")) and blamed in message and field in message
+    assert message.count("with ") == 1  # the one override to blame, not every override given
+
+
+def test_a_bad_file_value_is_not_blamed_on_an_override(tmp_path):
+    raw = _reference_raw()
+    raw["cloth"]["density"] = -1
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(raw))
+    with pytest.raises(SceneError, match=r"^.*bad\.json: cloth\.density: -1 is less than"):
+        load_scene(path, ["cloth.ks=500"])
+
+
 def test_plane_normal_is_normalised_and_a_single_object_becomes_a_list():
     scene = make_scene(plane={"point": [0, 0, 0], "normal": [0, 3, 4], "friction": 0.5})
     assert scene["plane"] == [{"point": [0, 0, 0], "normal": [0, 0.6, 0.8], "friction": 0.5}]
