@@ -55,16 +55,19 @@ def _speedup(frame: int, repeats: int, startup: float, tmp: Path) -> dict:
     one, two = min(times[1]), min(times[2])
     speedup = one / two
     cap = amdahl_cap(one, startup)
+    work_alone = (one - startup) / max(two - startup, 1e-9)  # what the workers themselves scale to
     pairs = [round(a / b, 2) for a, b in zip(times[1], times[2])]  # each repetition's own ratio shows the noise
     checked = frame == BAR_FRAME
     verdict = (f"bar {BAR}x{'' if speedup >= BAR else ', NOT met'}" if checked else "bar checked at frame "
                f"{BAR_FRAME}")
     print(f"sweep 4 x pinned2 50x50, {frame + 1} frames: 1 worker {one:.2f} s, 2 workers {two:.2f} s "
-          f"-> {speedup:.2f}x ({verdict}; Amdahl cap {cap:.2f}x; per repetition {pairs})", flush=True)
+          f"-> {speedup:.2f}x ({verdict}; Amdahl cap {cap:.2f}x; the work without the start-up {work_alone:.2f}x; "
+          f"per repetition {pairs})", flush=True)
     row = {"variants": 4, "frames": frame + 1, "grid": "50x50", "wall_1_worker_s": round(one, 2),
            "wall_2_workers_s": round(two, 2), "all_1_worker_s": [round(t, 2) for t in times[1]],
            "all_2_workers_s": [round(t, 2) for t in times[2]], "speedup": round(speedup, 2),
-           "speedup_per_repetition": pairs, "amdahl_cap": round(cap, 2)}
+           "speedup_per_repetition": pairs, "amdahl_cap": round(cap, 2),
+           "speedup_without_startup": round(work_alone, 2)}
     if checked:
         row.update(bar=BAR, meets_bar=speedup >= BAR)
     return row
