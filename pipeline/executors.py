@@ -70,6 +70,7 @@ class LocalExecutor:
     def close(self) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
+
 class DaskExecutor:
     """Each task is one Dask task on an existing cluster; the cluster is the user's and stays up."""
 

@@ -519,7 +519,7 @@ def run(args) -> int:
     if args.grid is not None and args.grid < 3:
         raise UserError(f"--grid: at least 3 points a side, got {args.grid}")
     if args.workers < 1:
-        raise UserError(f"--workers: at least 1, got {args.workers}")
+        raise UserError(f"--workers: must be at least 1, got {args.workers}")
     return run_ablation(args) if args.ablation else run_study(args)
 
 

@@ -118,7 +118,8 @@ class SweepRun:
                     continue
             task = {"log_name": log_name, "scene": members[0].scene, "source": self.source,
                     "frames": self.sweep.frames, "measure_frame": self.sweep.frame, "simulate": not cached,
-                    "renders": list(renders.values()), "threads": threads, "log_path": str(log_path.resolve()) if shares_files else None}
+                    "renders": list(renders.values()), "threads": threads,
+                    "log_path": str(log_path.resolve()) if shares_files else None}
             if cached:
                 from schemas.log import open_log
                 task["frame_count"] = open_log(log_path).frame_count
@@ -149,15 +150,10 @@ class SweepRun:
 
     def measure(self, members, render_errors=None, measures=None) -> None:
         """The variants' figures: those the task measured, or read here from the log (cached variants)."""
-        from pipeline.sweep_report import measure
+        from pipeline.sweep_report import measure_or_fail
         for v in members:
-            if measures is not None:
-                v.result.update(measures)
-            else:
-                try:
-                    v.result.update(measure(self.log_dir / v.log_name, self.sweep.frame))
-                except Exception as exc:  # an unreadable log is this variant's failure, not the sweep's
-                    v.result.update(outcome="failed", reason=f"cannot read {v.log_name}: {exc}")
+            v.result.update(measures if measures is not None else
+                            measure_or_fail(self.log_dir / v.log_name, self.sweep.frame))
             v.result.setdefault("cached", False)
             if render_errors and v.tile_name in render_errors:
                 v.result["render_error"] = render_errors[v.tile_name]
@@ -271,7 +267,8 @@ def run(args) -> int:
     written = state.write()
     outcomes = [v.result["outcome"] for v in variants]
     counts = ", ".join(f"{outcomes.count(k)} {k}" for k in dict.fromkeys(outcomes))
-    print(f"sweep {sweep.name}: {len(variants)} variant{'s' if len(variants) != 1 else ''} ({counts}); {state.simulated} simulated, "
+    plural = "s" if len(variants) != 1 else ""
+    print(f"sweep {sweep.name}: {len(variants)} variant{plural} ({counts}); {state.simulated} simulated, "
           f"{state.cached} cached, in {time.perf_counter() - started:.1f} s -> {', '.join(map(str, written))}")
     if unfinished is not None:
         print("clothsim sweep: interrupted; finished logs are kept", file=sys.stderr)

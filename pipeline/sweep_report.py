@@ -41,6 +41,14 @@ def measure(log_path: Path, frame: int) -> dict:
     return row
 
 
+def measure_or_fail(log_path: Path, frame: int) -> dict:
+    """measure(), or the row of a variant whose log cannot be read: that is its failure, not the sweep's."""
+    try:
+        return measure(log_path, frame)
+    except Exception as exc:
+        return {"outcome": "failed", "reason": f"cannot read {log_path.name}: {exc}"}
+
+
 def _cell(value) -> str:
     if value is None:
         return ""

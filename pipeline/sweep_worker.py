@@ -34,8 +34,7 @@ def init_local_worker(threads: int) -> None:
     signal.signal(signal.SIGINT, lambda *_: _STOP.set())
     import numpy as np
 
-    import pipeline.render  # noqa: F401  (moderngl and the shaders' code)
-    import pipeline.simulate  # noqa: F401  (the solver and the log writer)
+    import pipeline.worker_preload  # noqa: F401  (already there in a forked worker)
     from sim.kernels.diagnostics import farthest_from
     farthest_from(np.zeros((1, 3)), np.zeros(3))
     atexit.register(_exit_without_teardown)
@@ -150,11 +149,8 @@ def run_task(task: dict) -> dict:
             if returning:
                 result["log_bytes"] = log_path.read_bytes()
         if "measure_frame" in task:  # here, beside the log, rather than by the sweep reading every log back
-            from pipeline.sweep_report import measure
-            try:
-                result["measures"] = measure(log_path, task["measure_frame"])
-            except Exception as exc:
-                result["measures"] = {"outcome": "failed", "reason": f"cannot read {task['log_name']}: {exc}"}
+            from pipeline.sweep_report import measure_or_fail
+            result["measures"] = measure_or_fail(log_path, task["measure_frame"])
         for render in task["renders"]:
             frame = shown_frame(render["frame"], frame_count)
             if frame is None:
