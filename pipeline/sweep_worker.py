@@ -26,7 +26,7 @@ _STOP = threading.Event()
 def init_local_worker(threads: int) -> None:
     """Pool initializer: `threads` cores (one, from make_executor) for numba and llvmpipe; Ctrl-C asks the run
     to stop. A worker forked from the fork server has its libraries and numba's compiler loaded already
-    (pipeline/worker_preload.py); a spawned one loads them here, before its first task, about 0.45 s. The
+    (pipeline/worker_preload.py); a spawned one loads them here, before its first task, about 0.6 s. The
     first kernel call starts numba's threads, which only a worker may do: they do not survive a fork."""
     os.environ.setdefault("LP_NUM_THREADS", str(threads))
     import numba
