@@ -160,6 +160,19 @@ def validate_scene(raw: object, origin: str = "<scene>", overrides=()) -> dict:
     return scene
 
 
+def resize_overrides(name_or_path: str | Path, points: int, height_points: int | None = None) -> list[str]:
+    """`--set` overrides that give a scene's cloth points x height_points masses (default square), each pin
+    moved to the same place on the new grid, so corners stay corners (pinned2 at 16x16 pins [0,0], [15,0])."""
+    scene, _ = load_scene(name_or_path)
+    cloth = scene["cloth"]
+    nw, nh = cloth["num_width_points"], cloth["num_height_points"]
+    height_points = points if height_points is None else height_points
+    pins = [[round(x * (points - 1) / (nw - 1)), round(y * (height_points - 1) / (nh - 1))]
+            for x, y in cloth["pinned"]]
+    return [f"cloth.num_width_points={points}", f"cloth.num_height_points={height_points}",
+            f"cloth.pinned={json.dumps(pins)}"]
+
+
 def load_scene(name_or_path: str | Path, overrides=()) -> tuple[dict, Path]:
     """Read a scene file (or built-in name), apply `--set` overrides and validate. Returns (scene, path)."""
     path = resolve_scene(name_or_path)

@@ -1,4 +1,7 @@
-"""Shared helpers: scenes built in code, the reference data beside the checkout, a CLI runner."""
+"""Shared set-ups, as fixtures: scenes built in code, the reference data beside the checkout, a CLI runner.
+
+Tests take these by name (`def test_x(make_scene, run_cli)`); nothing imports this file. The golden-data
+tools (tests/make_golden.py, tests/make_golden_images.py, tests/warm.py) are ordinary modules."""
 from __future__ import annotations
 
 import copy
@@ -9,14 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from schemas.scene import load_scene, validate_scene
+from schemas.scene import load_scene, resize_overrides, validate_scene
 
 REPO = Path(__file__).resolve().parent.parent
 REFERENCE = REPO.parent / "shared" / "reference"
 GOLDEN = Path(__file__).resolve().parent / "golden"
 
 
-def make_scene(cloth: dict | None = None, simulation: dict | None = None, **extra) -> dict:
+def _make_scene(cloth: dict | None = None, simulation: dict | None = None, **extra) -> dict:
     """A validated scene: a 1 m horizontal cloth with the reference's material, overridden as given."""
     raw = {"cloth": {"width": 1.0, "height": 1.0, "num_width_points": 8, "num_height_points": 8,
                      "thickness": 0.0095, "orientation": 0, "enable_structural": True, "enable_shearing": True,
@@ -28,36 +31,78 @@ def make_scene(cloth: dict | None = None, simulation: dict | None = None, **extr
     return validate_scene(raw, "<test>")
 
 
-def reference_scene(name: str, *overrides: str) -> dict:
+def _reference_scene(name: str, *overrides: str) -> dict:
     return load_scene(name, list(overrides))[0]
 
 
-def run_cli(*args: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
+def _pinned_grid(points: int, ks: float, *extra: str) -> dict:
+    """pinned2 shrunk to points x points (its two pins on the new corners), at ks, self-collision off."""
+    return _reference_scene("pinned2", *resize_overrides("pinned2", points), f"cloth.ks={ks}",
+                            "simulation.self_collision=false", *extra)
+
+
+def _at_step(scene: dict, dt: float) -> dict:
+    """The scene with one substep per frame of length dt."""
+    out = dict(scene)
+    out["simulation"] = dict(scene["simulation"], frames_per_sec=1.0 / dt, simulation_steps=1)
+    return out
+
+
+def _run_cli(*args: str, timeout: float = 300, **kwargs) -> subprocess.CompletedProcess:
     """Run `clothsim ARGS` in a fresh interpreter, as a user would."""
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", **kwargs.pop("env", {})}
     return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True, text=True,
                           timeout=timeout, cwd=kwargs.pop("cwd", REPO), env=env, **kwargs)
 
 
 @pytest.fixture
+def repo() -> Path:
+    """The checkout's root (the CLI runs from here)."""
+    return REPO
+
+
+@pytest.fixture
+def golden_dir() -> Path:
+    """tests/golden: the golden logs (16x16, 75 frames) and images."""
+    return GOLDEN
+
+
+@pytest.fixture
 def reference_dir() -> Path:
+    """../shared/reference: the original's scenes and the C++ trajectories (skips where it is absent)."""
     if not REFERENCE.is_dir():
         pytest.skip(f"reference data not found at {REFERENCE}")
     return REFERENCE
 
 
-def pinned_grid(points: int, ks: float, *extra: str) -> dict:
-    """pinned2 shrunk to points x points (its two pins on the new corners), at ks, self-collision off."""
-    return reference_scene("pinned2", f"cloth.num_width_points={points}", f"cloth.num_height_points={points}",
-                           f"cloth.pinned=[[0,0],[{points - 1},0]]", f"cloth.ks={ks}",
-                           "simulation.self_collision=false", *extra)
+@pytest.fixture
+def make_scene():
+    """make_scene(cloth={...}, simulation={...}, sphere=...) -> a validated 8x8 test scene."""
+    return _make_scene
 
 
-def at_step(scene: dict, dt: float) -> dict:
-    """The scene with one substep per frame of length dt."""
-    out = dict(scene)
-    out["simulation"] = dict(scene["simulation"], frames_per_sec=1.0 / dt, simulation_steps=1)
-    return out
+@pytest.fixture
+def reference_scene():
+    """reference_scene("pinned2", "cloth.ks=500", ...) -> a built-in scene with --set overrides."""
+    return _reference_scene
+
+
+@pytest.fixture
+def pinned_grid():
+    """pinned_grid(points, ks, *overrides) -> pinned2 at points x points, self-collision off."""
+    return _pinned_grid
+
+
+@pytest.fixture
+def at_step():
+    """at_step(scene, dt) -> the scene with one substep per frame of length dt."""
+    return _at_step
+
+
+@pytest.fixture
+def run_cli():
+    """run_cli("simulate", "pinned2", ...) -> CompletedProcess of `clothsim ...` in a fresh interpreter."""
+    return _run_cli
 
 
 def pytest_configure(config):
