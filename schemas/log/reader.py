@@ -1,124 +1,21 @@
-"""The clothsim log: MCAP with protobuf messages. Writer for `simulate`, reader for everything downstream.
-
-Channels (each stores the FileDescriptorSet of cloth.proto as its schema):
-  /scene            clothsim.Scene          once, t = 0
-  /cloth/topology   clothsim.ClothTopology  once, t = 0
-  /cloth/frame      clothsim.ClothFrame     every frame
-  /solver/stats     clothsim.SolverStats    every frame
-log_time = publish_time = sim_time in integer nanoseconds. A `clothsim.run` metadata record written on close
-says how the run ended. A log without a summary (the writer was killed) is read by scanning its complete
-chunks: the "recovered" path.
-"""
+"""LogReader: what a log holds, read through the chunk index. open_log() builds one, recovering a log
+without a summary by scanning its complete chunks (recovery.py)."""
 from __future__ import annotations
 
-import io
 import json
-import os
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-from mcap.data_stream import ReadDataStream
-from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, Message
-from mcap.stream_reader import breakup_chunk
-from mcap.writer import CompressionType, Writer
+from mcap.records import Channel, Message
 
 from schemas import messages
-
-SCHEMA_VERSION = 1
-TOPIC_SCENE, TOPIC_TOPOLOGY = "/scene", "/cloth/topology"
-TOPIC_FRAME, TOPIC_STATS = "/cloth/frame", "/solver/stats"
-TOPICS = {TOPIC_SCENE: messages.Scene, TOPIC_TOPOLOGY: messages.ClothTopology,
-          TOPIC_FRAME: messages.ClothFrame, TOPIC_STATS: messages.SolverStats}
-RUN_METADATA = "clothsim.run"
-MAGIC = b"\x89MCAP0\r\n"
-STATS_FIELDS = ("substeps", "wall_time", "kinetic_energy", "max_strain", "constraint_corrections",
-                "object_contacts", "self_contacts")
-
-
-class LogError(ValueError):
-    """A log that cannot be read; the message is one line naming the file."""
-
-
-def frame_time_ns(frame: int, frames_per_sec: float) -> int:
-    """log_time of a frame: its sim_time in integer nanoseconds, the same on every run."""
-    return int(round(frame * 1_000_000_000 / frames_per_sec))
-
-
-def _f32(a, cols) -> bytes:
-    return np.ascontiguousarray(a, dtype="<f4").reshape(-1, cols).tobytes()
-
-
-def _u32(a) -> bytes:
-    return np.ascontiguousarray(a, dtype="<u4").tobytes()
-
-
-class LogWriter:
-    """Writes frames as they come; memory stays flat. Use as a context manager, or call close()."""
-
-    def __init__(self, stream, chunk_size: int = 1 << 20):
-        self._stream = stream
-        self._mcap = Writer(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._mcap.start(profile="", library="clothsim")
-        schema_ids = {cls.DESCRIPTOR.full_name: None for cls in TOPICS.values()}
-        for name in schema_ids:
-            schema_ids[name] = self._mcap.register_schema(name=name, encoding="protobuf",
-                                                          data=messages.DESCRIPTOR_SET)
-        self._channels = {topic: self._mcap.register_channel(topic=topic, message_encoding="protobuf",
-                                                             schema_id=schema_ids[cls.DESCRIPTOR.full_name])
-                          for topic, cls in TOPICS.items()}
-        self._sequence = {topic: 0 for topic in TOPICS}
-        self.frames_written = 0
-        self.frames_per_sec = None
-        self.closed = False
-
-    def _add(self, topic, message, log_time):
-        data = message.SerializeToString(deterministic=True)
-        self._mcap.add_message(channel_id=self._channels[topic], log_time=log_time, publish_time=log_time,
-                               data=data, sequence=self._sequence[topic])
-        self._sequence[topic] += 1
-
-    def write_header(self, scene: dict, solver: dict, source: str, versions: dict,
-                     num_width_points: int, num_height_points: int, triangles, uvs, pinned) -> None:
-        self.frames_per_sec = float(scene["simulation"]["frames_per_sec"])
-        self._add(TOPIC_SCENE, messages.Scene(
-            scene_json=json.dumps(scene, sort_keys=True), solver_json=json.dumps(solver, sort_keys=True),
-            schema_version=SCHEMA_VERSION, source=source, clothsim_version=versions.get("clothsim", ""),
-            numpy_version=versions.get("numpy", ""), numba_version=versions.get("numba", "")), 0)
-        triangles = np.asarray(triangles)
-        self._add(TOPIC_TOPOLOGY, messages.ClothTopology(
-            num_width_points=num_width_points, num_height_points=num_height_points,
-            triangles=_u32(triangles), uvs=_f32(uvs, 2), pinned=_u32(pinned),
-            num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
-        self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
-
-    def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:
-        t = frame_time_ns(frame, self.frames_per_sec)
-        self._add(TOPIC_FRAME, messages.ClothFrame(frame=frame, sim_time=sim_time,
-                                                   positions=_f32(positions, 3), normals=_f32(normals, 3)), t)
-        self._add(TOPIC_STATS, messages.SolverStats(frame=frame, sim_time=sim_time,
-                                                    **{k: stats[k] for k in STATS_FIELDS}), t)
-        self.frames_written += 1
-        self._stream.flush()  # a completed chunk reaches the disk at once, for a killed run to keep it
-
-    def close(self, status: str = "complete", reason: str = "") -> None:
-        if self.closed:
-            return
-        self.closed = True
-        self._mcap.add_metadata(RUN_METADATA, {"status": status, "frames": str(self.frames_written),
-                                               "reason": reason, "schema_version": str(SCHEMA_VERSION)})
-        self._mcap.finish()
-        self._stream.flush()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close("complete" if exc[0] is None else "failed", "" if exc[1] is None else str(exc[1]))
+from schemas.log.chunks import ChunkRef, chunk_records, chunk_records_or_skip
+from schemas.log.format import (MAGIC, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
+                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogError, frame_time_ns)
+from schemas.log.recovery import frames_in_order, scan_chunks
 
 
 @dataclass
@@ -140,13 +37,6 @@ class LogFrame:
     sim_time: float
     positions: np.ndarray  # (N, 3) float32
     normals: np.ndarray  # (N, 3) float32
-
-
-@dataclass
-class _ChunkRef:
-    offset: int  # file offset of the chunk record's opcode
-    start: int  # message_start_time
-    end: int  # message_end_time
 
 
 @dataclass
@@ -178,14 +68,12 @@ class LogReader:
     def duration(self) -> float:
         return (self.frame_count - 1) / self.frames_per_sec if self.frame_count else 0.0
 
-    def _chunk_messages(self, ref: _ChunkRef):
+    def _chunk_messages(self, ref: ChunkRef):
+        # one chunk decoded at a time: frames read in order decompress each chunk once
         if self._cache[0] is ref:
             return self._cache[1]
-        with open(self.path, "rb") as f:
-            f.seek(ref.offset + 9)
-            chunk = Chunk.read(ReadDataStream(f))
         out = {}
-        for record in breakup_chunk(chunk, validate_crc=True):  # flipped bytes must not replay as garbage
+        for record in chunk_records(self.path, ref):
             if isinstance(record, Channel):
                 self._channels[record.id] = record.topic
             elif isinstance(record, Message):
@@ -234,38 +122,13 @@ class LogReader:
         before = len(self.warnings)
         for ref in self._chunks:
             if ref.start <= ref.end:
-                _read_chunk_records(self, ref)
+                chunk_records_or_skip(self.path, ref, self.warnings)
         self._cache = (None, None)
         return self.warnings[before:]
 
     def iter_stats(self, start: int = 0, stop: int | None = None, step: int = 1) -> Iterator[dict]:
         for i in range(*slice(start, stop, step).indices(self.frame_count)):
             yield self.stats(i)
-
-
-def _scan_chunks(f, size: int, warnings: list):
-    """Walk the records from the start; return (chunk refs, complete?). Stops at the first broken record."""
-    f.seek(len(MAGIC))
-    refs, pos = [], len(MAGIC)
-    while pos + 9 <= size:
-        head = f.read(9)
-        if len(head) < 9:
-            break
-        opcode, length = head[0], struct.unpack("<Q", head[1:])[0]
-        if pos + 9 + length > size:
-            warnings.append(f"truncated record at byte {pos}: kept the {len(refs)} complete chunks before it")
-            return refs, False
-        if opcode == Opcode.CHUNK:
-            body = f.read(length)
-            start, end = struct.unpack("<QQ", body[:16])
-            refs.append(_ChunkRef(pos, start, end))
-        elif opcode == Opcode.DATA_END:
-            return refs, True
-        else:
-            f.seek(length, io.SEEK_CUR)
-        pos += 9 + length
-    warnings.append(f"log ends without a data-end record: kept {len(refs)} complete chunks")
-    return refs, False
 
 
 def open_log(path) -> LogReader:
@@ -292,13 +155,13 @@ def open_log(path) -> LogReader:
             summary = None
             warnings.append(f"summary unreadable ({exc.__class__.__name__}), recovered by scanning")
         if summary is not None and summary.chunk_indexes:
-            chunks = [_ChunkRef(c.chunk_start_offset, c.message_start_time, c.message_end_time)
+            chunks = [ChunkRef(c.chunk_start_offset, c.message_start_time, c.message_end_time)
                       for c in summary.chunk_indexes]
             recovered = False
         else:
             if summary is not None:
                 warnings.append("summary has no chunk index, recovered by scanning")
-            chunks, _ = _scan_chunks(f, size, warnings)
+            chunks, _ = scan_chunks(f, size, warnings)
             recovered = True
     log = LogReader(path=path, scene={}, solver={}, source="", versions={}, schema_version=0, topology=None,
                     frame_count=0, frame_times=[], finalised=summary is not None and not recovered,
@@ -312,18 +175,6 @@ def open_log(path) -> LogReader:
     return log
 
 
-def _read_chunk_records(log: LogReader, ref: _ChunkRef):
-    try:
-        with open(log.path, "rb") as f:
-            f.seek(ref.offset + 9)
-            chunk = Chunk.read(ReadDataStream(f))
-        return breakup_chunk(chunk, validate_crc=True)
-    except Exception as exc:
-        log.warnings.append(f"chunk at byte {ref.offset} is corrupt ({exc.__class__.__name__}): skipped")
-        ref.start, ref.end = 1, 0  # never matches a time again
-        return []
-
-
 def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
     """Decode the header messages from the first chunks. With the summary's message counts the frames are
     known from the index; without them (recovery) every chunk is read once to list the frames it holds."""
@@ -332,7 +183,7 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
     for ref in log._chunks:
         if frame_counts is not None and scene_msg is not None and topo_msg is not None:
             break
-        for record in _read_chunk_records(log, ref):
+        for record in chunk_records_or_skip(log.path, ref, log.warnings):
             if isinstance(record, Channel):
                 log._channels[record.id] = record.topic
             elif isinstance(record, Message):
@@ -343,7 +194,8 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
                     elif topic == TOPIC_TOPOLOGY and topo_msg is None:
                         topo_msg = messages.ClothTopology.FromString(record.data)
                     elif topic == TOPIC_FRAME and frame_counts is None:
-                        frame_times.setdefault(messages.ClothFrame.FromString(record.data).frame, record.log_time)
+                        frame = messages.ClothFrame.FromString(record.data).frame
+                        frame_times.setdefault(frame, record.log_time)
                 except Exception:
                     raise LogError(f"{log.path}: {topic} message does not decode as clothsim's schema") from None
     if scene_msg is None or topo_msg is None:
@@ -369,21 +221,8 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
     if frame_counts is not None:
         frame_id = next((cid for cid, topic in log._channels.items() if topic == TOPIC_FRAME), None)
         count = frame_counts.get(frame_id, 0)
-        log.frame_count = count
         log.frame_times = [frame_time_ns(i, fps) for i in range(count)]
     else:
-        # frames in order, stopping at the first gap: a reader never silently skips a frame
-        count = 0
-        while count in frame_times:
-            count += 1
-        if count < len(frame_times):
-            log.warnings.append(f"frames after {count - 1} are unreachable (frame {count} is missing)")
-        log.frame_count = count
-        log.frame_times = [frame_times[i] for i in range(count)]
+        log.frame_times = frames_in_order(frame_times, log.warnings)
+    log.frame_count = len(log.frame_times)
     log._cache = (None, None)
-
-
-def atomic_exclusive_open(path: Path, force: bool):
-    """Open a new log for writing: refuse to overwrite without force."""
-    flags = os.O_WRONLY | os.O_CREAT | (os.O_TRUNC if force else os.O_EXCL)
-    return os.fdopen(os.open(path, flags, 0o644), "wb")

@@ -1,0 +1,29 @@
+"""The clothsim log: MCAP with protobuf messages. Writer for `simulate`, reader for everything downstream.
+
+Channels (each stores the FileDescriptorSet of cloth.proto as its schema):
+  /scene            clothsim.Scene          once, t = 0
+  /cloth/topology   clothsim.ClothTopology  once, t = 0
+  /cloth/frame      clothsim.ClothFrame     every frame
+  /solver/stats     clothsim.SolverStats    every frame
+log_time = publish_time = sim_time in integer nanoseconds. A `clothsim.run` metadata record written on close
+says how the run ended. A log without a summary (the writer was killed) is read by scanning its complete
+chunks: the "recovered" path.
+
+  format.py    the contract: topics, schema version, run record, frame clock, LogError, array encoders
+  writer.py    LogWriter
+  reader.py    LogReader, Topology, LogFrame, open_log
+  chunks.py    one chunk read with its CRC checked (reader and recovery share it)
+  recovery.py  scanning a log that has no summary
+  files.py     atomic_exclusive_open
+
+Callers import from here (`from schemas.log import open_log`), not from the modules.
+"""
+from schemas.log.files import atomic_exclusive_open
+from schemas.log.format import (MAGIC, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
+                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogError, frame_time_ns)
+from schemas.log.reader import LogFrame, LogReader, Topology, open_log
+from schemas.log.writer import LogWriter
+
+__all__ = ["MAGIC", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS", "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE",
+           "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogError", "LogFrame", "LogReader", "LogWriter", "Topology",
+           "atomic_exclusive_open", "frame_time_ns", "open_log"]

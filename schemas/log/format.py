@@ -1,0 +1,36 @@
+"""What every log holds and how its values are spelled: topics, the run record, the frame clock, encoders.
+
+Writer, reader and recovery all read these, so a change to the contract is made once, here."""
+from __future__ import annotations
+
+import numpy as np
+
+from schemas import messages
+
+SCHEMA_VERSION = 1
+TOPIC_SCENE, TOPIC_TOPOLOGY = "/scene", "/cloth/topology"
+TOPIC_FRAME, TOPIC_STATS = "/cloth/frame", "/solver/stats"
+TOPICS = {TOPIC_SCENE: messages.Scene, TOPIC_TOPOLOGY: messages.ClothTopology,
+          TOPIC_FRAME: messages.ClothFrame, TOPIC_STATS: messages.SolverStats}
+RUN_METADATA = "clothsim.run"
+MAGIC = b"\x89MCAP0\r\n"
+STATS_FIELDS = ("substeps", "wall_time", "kinetic_energy", "max_strain", "constraint_corrections",
+                "object_contacts", "self_contacts")
+
+
+class LogError(ValueError):
+    """A log that cannot be read; the message is one line naming the file."""
+
+
+def frame_time_ns(frame: int, frames_per_sec: float) -> int:
+    """log_time of a frame: its sim_time in integer nanoseconds, the same on every run."""
+    return int(round(frame * 1_000_000_000 / frames_per_sec))
+
+
+def f32_bytes(a, cols) -> bytes:
+    """float32 little-endian, row-major, whatever dtype or layout the caller's array has."""
+    return np.ascontiguousarray(a, dtype="<f4").reshape(-1, cols).tobytes()
+
+
+def u32_bytes(a) -> bytes:
+    return np.ascontiguousarray(a, dtype="<u4").tobytes()

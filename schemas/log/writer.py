@@ -1,0 +1,77 @@
+"""LogWriter: the log `simulate` writes, one frame at a time."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from schemas import messages
+from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
+                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, f32_bytes, frame_time_ns, u32_bytes)
+
+
+class LogWriter:
+    """Writes frames as they come; memory stays flat. Use as a context manager, or call close()."""
+
+    def __init__(self, stream, chunk_size: int = 1 << 20):
+        self._stream = stream
+        self._mcap = Writer(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="", library="clothsim")
+        schema_ids = {cls.DESCRIPTOR.full_name: None for cls in TOPICS.values()}
+        for name in schema_ids:
+            schema_ids[name] = self._mcap.register_schema(name=name, encoding="protobuf",
+                                                          data=messages.DESCRIPTOR_SET)
+        self._channels = {topic: self._mcap.register_channel(topic=topic, message_encoding="protobuf",
+                                                             schema_id=schema_ids[cls.DESCRIPTOR.full_name])
+                          for topic, cls in TOPICS.items()}
+        self._sequence = {topic: 0 for topic in TOPICS}
+        self.frames_written = 0
+        self.frames_per_sec = None
+        self.closed = False
+
+    def _add(self, topic, message, log_time):
+        data = message.SerializeToString(deterministic=True)  # same scene and seed, same bytes
+        self._mcap.add_message(channel_id=self._channels[topic], log_time=log_time, publish_time=log_time,
+                               data=data, sequence=self._sequence[topic])
+        self._sequence[topic] += 1
+
+    def write_header(self, scene: dict, solver: dict, source: str, versions: dict,
+                     num_width_points: int, num_height_points: int, triangles, uvs, pinned) -> None:
+        self.frames_per_sec = float(scene["simulation"]["frames_per_sec"])
+        self._add(TOPIC_SCENE, messages.Scene(
+            scene_json=json.dumps(scene, sort_keys=True), solver_json=json.dumps(solver, sort_keys=True),
+            schema_version=SCHEMA_VERSION, source=source, clothsim_version=versions.get("clothsim", ""),
+            numpy_version=versions.get("numpy", ""), numba_version=versions.get("numba", "")), 0)
+        triangles = np.asarray(triangles)
+        self._add(TOPIC_TOPOLOGY, messages.ClothTopology(
+            num_width_points=num_width_points, num_height_points=num_height_points,
+            triangles=u32_bytes(triangles), uvs=f32_bytes(uvs, 2), pinned=u32_bytes(pinned),
+            num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
+        self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
+
+    def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:
+        t = frame_time_ns(frame, self.frames_per_sec)
+        self._add(TOPIC_FRAME, messages.ClothFrame(frame=frame, sim_time=sim_time,
+                                                   positions=f32_bytes(positions, 3),
+                                                   normals=f32_bytes(normals, 3)), t)
+        self._add(TOPIC_STATS, messages.SolverStats(frame=frame, sim_time=sim_time,
+                                                    **{k: stats[k] for k in STATS_FIELDS}), t)
+        self.frames_written += 1
+        self._stream.flush()  # a completed chunk reaches the disk at once, for a killed run to keep it
+
+    def close(self, status: str = "complete", reason: str = "") -> None:
+        """Write the run record and the summary; a second call does nothing."""
+        if self.closed:
+            return
+        self.closed = True
+        self._mcap.add_metadata(RUN_METADATA, {"status": status, "frames": str(self.frames_written),
+                                               "reason": reason, "schema_version": str(SCHEMA_VERSION)})
+        self._mcap.finish()
+        self._stream.flush()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close("complete" if exc[0] is None else "failed", "" if exc[1] is None else str(exc[1]))
