@@ -13,8 +13,7 @@ from pathlib import Path
 
 from PIL import Image, ImageDraw, ImageFont
 
-from pipeline.sweep_spec import format_value
-from pipeline.sweep_worker import shown_frame
+from pipeline.experiments.sweep.spec import format_value, shown_frame
 
 MEASURES = ["outcome", "frame", "sim_time", "sag_m", "centre_drop_m", "max_strain", "kinetic_energy", "frames_logged",
             "wall_s", "cached", "log", "reason"]

@@ -1,53 +1,34 @@
 """Where the tasks of a sweep or a study run: local worker processes, or an existing Dask distributed
 scheduler.
 
-Both give the same calls (submit, completed, interrupt, close) over futures with .result(); a task is
-a plain dict, its result a plain dict, and the function that runs it is a module-level one, so either can
-carry it. Local workers take one core each: the tasks are independent, and processes scale better than a
-50x50 solve's threads (2 processes ran a pinned2 sweep 1.5x faster than 1 process with 2 threads)."""
+Both give the same calls (submit, completed, interrupt, close) over futures with .result(); a task is a plain
+dict, its result a plain dict, and the function that runs it a module-level one, so either can carry it. The
+experiment passes the function and the modules its workers preload. Local workers take one core each: the
+tasks are independent, and processes scale better than a 50x50 solve's threads (2 processes ran a pinned2
+sweep 1.5x faster than 1 process with 2 threads)."""
 from __future__ import annotations
 
 import os
 import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from multiprocessing import get_context
+from typing import Callable
 
 from pipeline.errors import EXIT_FAILURE, UserError
-from pipeline.sweep_worker import init_local_worker, run_task
+from pipeline.experiments.workers import init_local_worker, worker_context
 
 DASK_SCHEME = "dask://"
-
-
-# Imported once in the fork server the workers are forked from: their libraries and numba's compiler
-PRELOAD = ["pipeline.worker_preload"]
-
-
-def _worker_context():
-    """Workers forked from a fork server that has loaded what they need, instead of spawned ones that each
-    load it again (about 0.45 s: numba, its compiler, the solver and the renderer). The server itself never
-    makes an EGL context or starts numba's threads, the two things that do not survive a fork. It is started
-    here, at once, so that it loads while this process prepares the tasks. Where there is no fork server,
-    spawned workers."""
-    try:
-        context = get_context("forkserver")
-    except ValueError:
-        return get_context("spawn")
-    context.set_forkserver_preload(PRELOAD)
-    from multiprocessing import forkserver
-    forkserver.ensure_running()
-    return context
 
 
 class LocalExecutor:
     shares_files = True
 
-    def __init__(self, workers: int, threads: int):
+    def __init__(self, workers: int, threads: int, preload: list):
         self.workers, self.threads = workers, threads
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=_worker_context(),
-                                        initializer=init_local_worker, initargs=(threads,))
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=worker_context(preload),
+                                        initializer=init_local_worker, initargs=(threads, list(preload)))
 
-    def submit(self, task: dict, run=run_task):
+    def submit(self, run: Callable, task: dict):
         try:
             return self.pool.submit(run, task)
         except (BrokenProcessPool, EOFError, OSError) as exc:  # the fork server or a worker died at start
@@ -73,6 +54,7 @@ class LocalExecutor:
 
 class DaskExecutor:
     """Each task is one Dask task on an existing cluster; the cluster is the user's and stays up."""
+    threads = 1
 
     def __init__(self, address: str, shares_files: bool):
         try:
@@ -88,7 +70,7 @@ class DaskExecutor:
             raise UserError(f"--executor {address}: cannot reach the Dask scheduler: {exc}", code=EXIT_FAILURE) \
                 from None
 
-    def submit(self, task: dict, run=run_task):
+    def submit(self, run: Callable, task: dict):
         named = {"key": f"clothsim-sweep-{task['log_name']}"} if "log_name" in task else {}
         return self.client.submit(run, task, pure=False, **named)
 
@@ -113,13 +95,34 @@ def dask_address(text: str) -> str:
     return text
 
 
-def make_executor(spec: str | None, workers: int | None, shares_store: bool):
+def make_executor(spec: str | None, workers: int | None, shares_store: bool, preload: list):
+    """`local` (or nothing): `workers` processes, one core each (default one per core), forked from a server
+    that has imported `preload`; `dask://HOST:PORT`: an existing scheduler."""
     if spec in (None, "", "local"):
         cores = os.cpu_count() or 1
         workers = cores if workers is None else workers
         if workers < 1:
             raise UserError(f"--workers: must be at least 1, got {workers}")
-        return LocalExecutor(workers, threads=1)
+        return LocalExecutor(workers, threads=1, preload=preload)
     if spec.startswith(DASK_SCHEME) or spec.startswith(("tcp://", "tls://")):
         return DaskExecutor(dask_address(spec), shares_files=shares_store)
     raise UserError(f"--executor {spec}: expected local or dask://HOST:PORT")
+
+
+def drive(executor, run: Callable, tasks: list, on_result: Callable) -> list:
+    """Submit every task and call on_result(task, future) as each finishes. After Ctrl-C, interrupts the
+    rest and returns [(task, future)] of those not handed to on_result (empty when all were); any other
+    exception interrupts the rest and propagates."""
+    futures = {executor.submit(run, task): task for task in tasks}
+    pending = dict(futures)
+    try:
+        for future in executor.completed(list(futures)):
+            on_result(pending[future], future)
+            del pending[future]  # only now: a Ctrl-C inside on_result leaves it pending
+    except KeyboardInterrupt:
+        executor.interrupt(list(pending))
+        return [(task, future) for future, task in pending.items()]
+    except BaseException:  # on_result failed: stop the rest too
+        executor.interrupt(list(pending))
+        raise
+    return []

@@ -1,9 +1,10 @@
-"""`clothsim info LOG.mcap`: what a log holds, read from its index."""
+"""`clothsim info LOG.mcap`: print what a log holds (pipeline.stages.info)."""
 from __future__ import annotations
 
 import json
 
-from pipeline.logs import open_log_for
+from pipeline.stages.info import describe
+from pipeline.stages.logs import open_log_for
 
 
 def register(sub, help_line: str) -> None:
@@ -14,21 +15,6 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--no-verify", action="store_true", help="trust the index: skip reading every chunk's checksum")
     p.set_defaults(func=run)
-
-
-def describe(log) -> dict:
-    cloth = log.scene["cloth"]
-    return {
-        "path": str(log.path), "size_bytes": log.size_bytes, "schema_version": log.schema_version,
-        "source": log.source, "versions": log.versions,
-        "grid": [cloth["num_width_points"], cloth["num_height_points"]],
-        "spheres": len(log.scene.get("sphere", [])), "planes": len(log.scene.get("plane", [])),
-        "solver": log.solver, "frames": log.frame_count, "frames_per_sec": log.frames_per_sec,
-        "time_span": [0.0, log.duration],
-        "state": ("finalised" if log.finalised else "recovered") + (", damaged" if any(
-            "corrupt" in w for w in log.warnings) else ""),
-        "run": log.run, "warnings": log.warnings,
-    }
 
 
 def run(args) -> int:

@@ -25,16 +25,14 @@ share one log. A list of keys sets them all to each value. `labels` replace the 
 """
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from pipeline.errors import UserError
 
-PRESETS = Path(__file__).resolve().parent.parent / "sweeps"
+PRESETS = Path(__file__).resolve().parents[3] / "sweeps"
 RENDER_PREFIX = "render."
 CACHE_FORMAT = "clothsim-sweep-1"  # bump when what a log holds for the same scene changes
 DEFAULT_FRAME = 90
@@ -273,45 +271,8 @@ def expand(sweep: Sweep) -> list:
     return variants
 
 
-def _canonical(node):
-    """150 and 150.0 are the same scene: numbers hash as floats (booleans stay booleans)."""
-    if isinstance(node, dict):
-        return {k: _canonical(v) for k, v in node.items()}
-    if isinstance(node, list):
-        return [_canonical(v) for v in node]
-    if isinstance(node, (int, float)) and not isinstance(node, bool):
-        return float(node)
-    return node
-
-
-def scene_hash(scene: dict, frames: int) -> str:
-    """The content a log depends on: the normalised scene (its simulation block is the solver's settings)."""
-    text = json.dumps({"format": CACHE_FORMAT, "scene": _canonical(scene), "frames": frames}, sort_keys=True,
-                      separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def readable(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9.=+-]+", "-", text).strip("-")[:40]
-
-
-def name_variants(sweep: Sweep, variants: list) -> None:
-    """Load each variant's scene; name its log by the content hash and its scene values, its tile by the log
-    and the render settings."""
-    from schemas.scene import SceneError, load_scene
-    try:  # the scene itself and the fixed overrides must load: that is the user's to fix, not a variant's
-        load_scene(sweep.scene, sweep.fixed)
-    except SceneError as exc:
-        raise UserError(str(exc)) from None
-    scene_axes = [a for a in sweep.axes if not a.is_render]
-    for v in variants:
-        try:
-            v.scene = load_scene(sweep.scene, v.overrides)[0]
-        except SceneError as exc:
-            v.error = str(exc)
-            continue
-        digest = scene_hash(v.scene, sweep.frames)
-        parts = [readable(f"{a.name}={format_value(v.values[a.name])}") for a in scene_axes]
-        v.log_name = "_".join([digest[:12]] + parts) + ".mcap"
-        look = json.dumps([sweep.frame, sweep.shader, sweep.view, sweep.size, sweep.render_args, v.render_args])
-        v.tile_name = f"{v.log_name[:-5]}_{hashlib.sha256(look.encode()).hexdigest()[:8]}.png"
+def shown_frame(wanted: int, frame_count: int) -> int | None:
+    """The frame a tile shows: the chosen one, or the last good one of a log that diverged before it."""
+    if frame_count <= 0:
+        return None
+    return min(wanted, frame_count - 1)

@@ -1,4 +1,4 @@
-"""`clothsim`: one sub-command per stage. Each stage module adds its parser and a `run(args) -> int`.
+"""`clothsim`: one sub-command per module of pipeline/cli, each with `register(sub, help_line)` and `run(args) -> int`.
 
 Only the chosen command's module is imported: the stages pull in numba, rerun or moderngl, and a command
 should not wait for the libraries of the others (importing every stage cost 0.5 s before any work)."""
@@ -12,12 +12,12 @@ from pipeline.errors import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_INTERRUPTED, User
 
 # sub-command -> (module, one line for `clothsim --help`)
 COMMANDS = {
-    "simulate": ("pipeline.simulate", "run a scene and write its frames to an MCAP log"),
-    "info": ("pipeline.info", "print what a log holds"),
-    "replay": ("pipeline.replay", "put a log on rerun's timeline (.rrd file or a live viewer)"),
-    "render": ("pipeline.render", "re-shade a log's frames headlessly: PNGs, a video, a contact sheet"),
-    "study": ("pipeline.study", "measure the integrators' error against cost and where they go unstable"),
-    "sweep": ("pipeline.sweep", "simulate parameter combinations and compare them on one sheet"),
+    "simulate": ("pipeline.cli.simulate", "run a scene and write its frames to an MCAP log"),
+    "info": ("pipeline.cli.info", "print what a log holds"),
+    "replay": ("pipeline.cli.replay", "put a log on rerun's timeline (.rrd file or a live viewer)"),
+    "render": ("pipeline.cli.render", "re-shade a log's frames headlessly: PNGs, a video, a contact sheet"),
+    "study": ("pipeline.cli.study", "measure the integrators' error against cost and where they go unstable"),
+    "sweep": ("pipeline.cli.sweep", "simulate parameter combinations and compare them on one sheet"),
 }
 
 
@@ -54,16 +54,9 @@ class _VersionAction(argparse.Action):
                          help="show the program's version number and exit")
 
     def __call__(self, parser, namespace, values, option_string=None):
-        print(f"clothsim {_version()}")
+        from pipeline.version import clothsim_version
+        print(f"clothsim {clothsim_version()}")
         parser.exit()
-
-
-def _version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("clothsim")
-    except Exception:
-        return "unknown"
 
 
 def main(argv=None) -> int:

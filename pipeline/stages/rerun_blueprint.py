@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from pipeline.replay_entities import PLOTS, SCENE_DOCUMENT, WORLD
+from pipeline.stages.rerun_entities import PLOTS, SCENE_DOCUMENT, WORLD
 
 
 def default_blueprint(look_target=(0.5, 0.5, 0.5)) -> rrb.Blueprint:

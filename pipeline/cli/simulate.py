@@ -1,0 +1,121 @@
+"""`clothsim simulate SCENE`: run a scene and stream every frame to an MCAP log (pipeline.stages.simulate)."""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
+from pipeline.progress import progress
+from pipeline.stages.simulate import DIVERGED, INTERRUPTED, integrator_of, resolve_substeps, run_to_log
+from schemas.log import LogWriter, atomic_exclusive_open
+from schemas.scene import SceneError, load_scene, scene_source
+from sim.integrators import INTEGRATORS
+
+DEFAULT_DURATION = 2.0
+EXIT_CODES = {DIVERGED: EXIT_DIVERGED, INTERRUPTED: EXIT_INTERRUPTED}
+
+
+def register(sub, help_line: str) -> None:
+    p = sub.add_parser("simulate", help=help_line,
+                       description="Run a scene (a built-in name such as pinned2, or a path to a JSON file) and "
+                                   "write every frame's positions and normals to an MCAP log.")
+    p.add_argument("scene", help="built-in scene name (pinned2, pinned4, sphere, plane, selfCollision) or a .json path")
+    length = p.add_mutually_exclusive_group()
+    length.add_argument("--frames", type=int, metavar="N", help="frames to write, frame 0 included")
+    length.add_argument("--duration", type=float, metavar="SECONDS",
+                        help=f"simulated seconds (default {DEFAULT_DURATION:g})")
+    p.add_argument("--out", type=Path, metavar="LOG.mcap", help="output log (default logs/SCENE.mcap)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                   help="override a scene key, e.g. --set cloth.ks=50000 --set simulation.self_collision=false")
+    p.add_argument("--integrator", choices=sorted(INTEGRATORS), help="overrides simulation.integrator")
+    p.add_argument("--force", action="store_true", help="overwrite an existing log")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def frame_count(args, fps: float) -> int:
+    if args.frames is not None:
+        if args.frames < 1:
+            raise UserError(f"--frames: must be at least 1, got {args.frames}")
+        return args.frames
+    duration = DEFAULT_DURATION if args.duration is None else args.duration
+    if not duration >= 0 or duration == float("inf"):
+        raise UserError(f"--duration: must be a finite number of seconds >= 0, got {duration}")
+    return int(round(duration * fps)) + 1
+
+
+def open_output(path: Path, force: bool):
+    if path.exists() and not force:
+        raise UserError(f"{path}: already exists (use --force to overwrite)")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return atomic_exclusive_open(path, force)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot write: {exc.strerror or exc}", code=EXIT_FAILURE) from None
+
+
+class StopFlag:
+    """SIGINT sets a flag; the loop finishes the frame in hand and finalises the log. A second Ctrl-C stops now."""
+
+    def __init__(self):
+        self.raised = False
+
+    def __enter__(self):
+        self._old = signal.signal(signal.SIGINT, self._handle)
+        if hasattr(signal, "SIGXFSZ"):  # a file-size limit should fail the write, not kill the process
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        return self
+
+    def _handle(self, *_):
+        if self.raised:
+            raise KeyboardInterrupt
+        self.raised = True
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self._old)
+
+
+def run(args) -> int:
+    try:
+        scene, scene_path = load_scene(args.scene, args.overrides)
+    except SceneError as exc:
+        raise UserError(str(exc)) from None
+    integrator = integrator_of(scene, args.integrator)
+    fps = float(scene["simulation"]["frames_per_sec"])
+    count = frame_count(args, fps)
+    out = args.out or Path("logs") / f"{scene_path.stem}.mcap"
+    choice = resolve_substeps(scene, str(scene_path), integrator, count)
+    if choice is not None:
+        print(f"simulation_steps auto: {choice.substeps} substeps per frame for {integrator}: {choice.reason}",
+              file=sys.stderr)
+
+    stream = open_output(out, args.force)
+    writer = LogWriter(stream)
+    started = time.perf_counter()
+    try:
+        with StopFlag() as stop, progress(total=count, desc=scene_path.stem, unit="frame",
+                                          disable=args.quiet) as bar:
+            result = run_to_log(scene, scene_source(scene_path), count, writer, integrator=integrator,
+                                choice=choice, stop=lambda: stop.raised, on_frame=lambda _: bar.update(1))
+        stream.close()
+    except OSError as exc:
+        try:
+            stream.close()
+        except OSError:
+            pass
+        raise UserError(f"{out}: write failed after {writer.frames_written} frames: {exc.strerror or exc}; "
+                        f"the log is incomplete", code=EXIT_FAILURE) from None
+    wall = time.perf_counter() - started
+
+    simulated = max(result.frames_written - 1, 0) / fps
+    rtf = simulated / wall if wall > 0 else float("inf")
+    if result.reason:
+        print(f"clothsim simulate: {result.status}: {result.reason}", file=sys.stderr)
+    picked = f", {result.model.substeps} substeps chosen by auto" if choice is not None else ""
+    print(f"{out}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
+          f"({rtf:.2f}x real time{picked}), {out.stat().st_size / 1e6:.2f} MB")
+    return EXIT_CODES.get(result.status, 0)

@@ -1,0 +1,96 @@
+"""One sweep task, run in a worker process (local pool or Dask): simulate a variant's log, render its tiles.
+
+The log is written by the simulate stage's loop (run_to_log), from the scene the main process loaded and
+validated, so a remote worker needs no scene file; a local worker's Ctrl-C asks it to stop at a frame
+boundary. Logs are written to NAME.part and renamed when done, so a log under its real name is always a
+finished one. Tiles go through the render stage in memory and come back as PNG bytes."""
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+import time
+from pathlib import Path
+
+from pipeline.experiments.sweep.report import measure_or_fail
+from pipeline.experiments.sweep.spec import shown_frame
+from pipeline.experiments.workers import stop_requested, use_threads
+
+FAILED = "failed"
+
+
+def simulate_variant(scene: dict, source: str, frames: int, out: Path) -> tuple[str, str, int]:
+    """Write the log of a loaded scene (from `source`) to `out`; returns (status, reason, frames written).
+    An interrupted run leaves nothing: its part file is removed."""
+    from pipeline.stages.simulate import INTERRUPTED, run_to_log
+    from schemas.log import LogWriter
+
+    part = out.with_name(out.name + ".part")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(part, "wb") as stream:
+        result = run_to_log(scene, source, frames, LogWriter(stream), stop=stop_requested)
+    if result.status == INTERRUPTED:
+        part.unlink(missing_ok=True)
+    else:
+        os.replace(part, out)
+    return result.status, result.reason, result.frames_written
+
+
+def render_tile(log_path: Path, frame: int, args: list) -> bytes:
+    """One frame under the tile's `clothsim render` options, as PNG bytes; RuntimeError with a one-line
+    message on failure."""
+    from PIL import Image
+
+    from pipeline.errors import UserError
+    from pipeline.stages.render import render_frames
+    from pipeline.stages.render_options import parse_render_args
+    from pipeline.stages.render_settings import resolve_settings
+    from schemas.log import LogError, open_log
+    try:
+        log = open_log(log_path)
+        settings = resolve_settings(parse_render_args([*args, "--frames", str(frame)]), log)
+        images = list(render_frames(log, settings))  # all of the generator: it releases its GL context
+    except (UserError, LogError) as exc:
+        raise RuntimeError(str(exc)) from None
+    buffer = io.BytesIO()
+    Image.fromarray(images[0].image).save(buffer, format="PNG", compress_level=3)
+    return buffer.getvalue()
+
+
+def run_task(task: dict) -> dict:
+    """Simulate (unless the log is cached), measure and render; never raises for a variant's own failure."""
+    use_threads(task.get("threads"))
+    started = time.perf_counter()
+    result = {"log_name": task["log_name"], "status": task.get("status", ""), "reason": "", "tiles": {},
+              "render_errors": {}, "simulated": False}
+    with tempfile.TemporaryDirectory(prefix="clothsim-sweep-") as tmp:
+        returning = task.get("log_path") is None  # no shared store: the log travels back as bytes
+        log_path = Path(tmp) / task["log_name"] if returning else Path(task["log_path"])
+        if task.get("log_bytes") is not None:
+            log_path.write_bytes(task["log_bytes"])
+        frame_count = task.get("frame_count")
+        if task["simulate"]:
+            try:
+                status, reason, frame_count = simulate_variant(task["scene"], task["source"], task["frames"],
+                                                               log_path)
+            except Exception as exc:  # a variant that cannot run is reported, the sweep goes on
+                status, reason, frame_count = FAILED, f"{exc.__class__.__name__}: {exc}", 0
+                log_path.with_name(log_path.name + ".part").unlink(missing_ok=True)
+            result.update(status=status, reason=reason, simulated=True)
+            if status in ("interrupted", FAILED):
+                result["task_wall"] = time.perf_counter() - started
+                return result
+            if returning:
+                result["log_bytes"] = log_path.read_bytes()
+        if "measure_frame" in task:  # here, beside the log, rather than by the sweep reading every log back
+            result["measures"] = measure_or_fail(log_path, task["measure_frame"])
+        for render in task["renders"]:
+            frame = shown_frame(render["frame"], frame_count)
+            if frame is None:
+                continue
+            try:
+                result["tiles"][render["tile"]] = render_tile(log_path, frame, render["args"])
+            except Exception as exc:
+                result["render_errors"][render["tile"]] = str(exc)
+    result["task_wall"] = time.perf_counter() - started
+    return result

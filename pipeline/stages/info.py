@@ -1,0 +1,17 @@
+"""What a log holds, read from its index: `describe(log) -> dict` for `clothsim info` and its --json."""
+from __future__ import annotations
+
+
+def describe(log) -> dict:
+    cloth = log.scene["cloth"]
+    return {
+        "path": str(log.path), "size_bytes": log.size_bytes, "schema_version": log.schema_version,
+        "source": log.source, "versions": log.versions,
+        "grid": [cloth["num_width_points"], cloth["num_height_points"]],
+        "spheres": len(log.scene.get("sphere", [])), "planes": len(log.scene.get("plane", [])),
+        "solver": log.solver, "frames": log.frame_count, "frames_per_sec": log.frames_per_sec,
+        "time_span": [0.0, log.duration],
+        "state": ("finalised" if log.finalised else "recovered") + (", damaged" if any(
+            "corrupt" in w for w in log.warnings) else ""),
+        "run": log.run, "warnings": log.warnings,
+    }

@@ -1,0 +1,113 @@
+"""Stage 1: a scene becomes a log. `run_to_log` is the one loop scene -> Model -> Simulator.frames -> LogWriter,
+used by `clothsim simulate`, a sweep's tasks, the study (with no log) and the benchmarks.
+
+What to do with the file (exclusive open, a .part renamed at the end), with Ctrl-C and with the outcome is the
+caller's: the loop only asks `stop()` after every frame and says how the run ended."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from pipeline.errors import UserError
+from pipeline.version import clothsim_version
+from sim import SimulationDiverged, Simulator, build_model
+
+COMPLETE, INTERRUPTED, DIVERGED = "complete", "interrupted", "diverged"  # the log's clothsim.run status
+STRETCH_LIMIT = 1.1  # Provot's: springs are kept within 10 % of their rest length
+
+
+@dataclass
+class SubstepChoice:
+    """What simulation_steps "auto" picked, and why (sim.stability)."""
+    substeps: int
+    reason: str
+
+
+@dataclass
+class RunResult:
+    status: str  # COMPLETE, INTERRUPTED or DIVERGED
+    reason: str  # empty when complete
+    frames_written: int  # frames the loop produced (and the log holds, if there was one)
+    model: object  # the sim.Model that ran
+    simulator: Simulator  # its final state, for callers that measure it
+    diverged: SimulationDiverged | None = None  # the first bad frame and why, when status is DIVERGED
+
+
+def versions() -> dict:
+    import numba
+    import numpy
+    return {"clothsim": clothsim_version(), "numpy": numpy.__version__, "numba": numba.__version__}
+
+
+def integrator_of(scene: dict, override: str | None = None) -> str:
+    return override or scene["simulation"].get("integrator", "verlet")
+
+
+def resolve_substeps(scene: dict, source: str, integrator: str, frames: int) -> SubstepChoice | None:
+    """simulation_steps "auto": the fewest substeps stable for the integrator and within simulation.tolerance,
+    from short trial runs (sim.stability); None when the scene gives its own."""
+    settings = scene["simulation"]
+    if settings["simulation_steps"] != "auto":
+        return None
+    from sim.stability import choose_substeps
+    horizon = min(0.5, max(frames - 1, 1) / float(settings["frames_per_sec"]))
+    try:
+        choice = choose_substeps(scene, integrator, float(settings["tolerance"]), horizon=horizon)
+    except ValueError as exc:
+        raise UserError(f"{source}: simulation.simulation_steps: auto: {exc}") from None
+    return SubstepChoice(choice.substeps, choice.reason)
+
+
+def solver_settings(model, integrator: str, choice: SubstepChoice | None = None) -> dict:
+    """The /scene message's solver block (its keys and values are part of the log's bytes)."""
+    mode = model.self_collision
+    solver = {"integrator": integrator, "substeps": model.substeps, "dt": model.dt,
+              "frames_per_sec": model.frames_per_sec, "stretch_limit": STRETCH_LIMIT,
+              "self_collision": getattr(mode, "label", mode), "enabled_springs": list(model.enabled_kinds)}
+    if choice is not None:
+        solver["substeps_auto"] = choice.reason
+    return solver
+
+
+def _never() -> bool:
+    return False
+
+
+def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator: str | None = None,
+               substeps: int | None = None, choice: SubstepChoice | None = None,
+               stop: Callable[[], bool] = _never, on_frame: Callable | None = None,
+               solver_options: dict | None = None) -> RunResult:
+    """Simulate frames 0..frames-1 of a loaded, validated scene (named `source` in the log) into `writer`
+    (a schemas.log.LogWriter, or None to only run), calling on_frame(frame) after each. `substeps` overrides
+    the scene's; `choice` is simulation_steps "auto" resolved already (else it is resolved here). The writer is
+    closed with the run's status; a diverged run keeps the frames before the first bad one. I/O errors
+    propagate."""
+    integrator = integrator_of(scene, integrator)
+    if substeps is None and choice is None:
+        choice = resolve_substeps(scene, source, integrator, frames)
+    if substeps is None and choice is not None:
+        substeps = choice.substeps
+    model = build_model(scene, substeps)
+    simulator = Simulator(model, integrator, **(solver_options or {}))
+    if writer is not None:
+        writer.write_header(scene, solver_settings(model, integrator, choice), source, versions(),
+                            model.num_width_points, model.num_height_points, model.triangles, model.uvs,
+                            model.pinned_indices)
+    status, reason, written, diverged = COMPLETE, "", 0, None
+    try:
+        for frame in simulator.frames(frames):
+            if writer is not None:
+                writer.write_frame(frame.index, frame.sim_time, frame.positions, frame.normals, frame.stats)
+            written += 1
+            if on_frame is not None:
+                on_frame(frame)
+            if stop():
+                status, reason = INTERRUPTED, f"stopped by the user after frame {frame.index}"
+                break
+    except SimulationDiverged as exc:
+        status, diverged = DIVERGED, exc
+        reason = (f"{exc}; the log keeps frames 0..{exc.frame - 1}. Use more substeps "
+                  f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
+    if writer is not None:
+        writer.close(status, reason)
+    return RunResult(status, reason, written, model, simulator, diverged)
