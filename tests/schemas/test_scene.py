@@ -7,16 +7,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from schemas.scene import SceneError, builtin_scene_names, load_scene, validate_scene
-from tests.conftest import REPO, make_scene, run_cli
+from schemas.scene import SceneError, builtin_scene_names, load_scene, resize_overrides, resolve_scene, validate_scene
 
 REFERENCE_NAMES = ["pinned2", "pinned4", "plane", "selfCollision", "sphere"]
 
 
-def test_builtin_scenes_are_the_reference_files_byte_for_byte(reference_dir):
+def test_builtin_scenes_are_the_reference_files_byte_for_byte(reference_dir, repo):
     assert builtin_scene_names() == sorted(REFERENCE_NAMES)
     for name in REFERENCE_NAMES:
-        assert (REPO / "scenes" / f"{name}.json").read_bytes() == \
+        assert (repo / "scenes" / f"{name}.json").read_bytes() == \
                (reference_dir / "scenes" / f"{name}.json").read_bytes()
 
 
@@ -44,11 +43,11 @@ def test_overrides_reach_any_key_and_parse_json_values():
     (["cloth.num_width_points=10"], "with cloth.num_width_points=10", "cloth.pinned[1]"),  # shrinks the grid
     (["cloth.ks=1", "simulation.frames_per_sec=0"], "with simulation.frames_per_sec=0", "frames_per_sec"),
 ])
-def test_a_bad_override_is_named_rather_than_the_file(overrides, blamed, field):
+def test_a_bad_override_is_named_rather_than_the_file(overrides, blamed, field, repo):
     with pytest.raises(SceneError) as caught:
         load_scene("pinned2", overrides)
     message = str(caught.value)
-    assert message.startswith(str(REPO / "scenes" / "pinned2.json")) and blamed in message and field in message
+    assert message.startswith(str(repo / "scenes" / "pinned2.json")) and blamed in message and field in message
     assert message.count("with ") == 1  # the one override to blame, not every override given
 
 
@@ -61,16 +60,19 @@ def test_a_bad_file_value_is_not_blamed_on_an_override(tmp_path):
         load_scene(path, ["cloth.ks=500"])
 
 
-def test_plane_normal_is_normalised_and_a_single_object_becomes_a_list():
+def test_plane_normal_is_normalised_and_a_single_object_becomes_a_list(make_scene):
     scene = make_scene(plane={"point": [0, 0, 0], "normal": [0, 3, 4], "friction": 0.5})
     assert scene["plane"] == [{"point": [0, 0, 0], "normal": [0, 0.6, 0.8], "friction": 0.5}]
+
+
+def test_a_list_of_objects_is_kept(make_scene):
     several = make_scene(sphere=[{"origin": [0, 0, 0], "radius": 1, "friction": 0},
                                  {"origin": [1, 0, 0], "radius": 2, "friction": 1}])
     assert len(several["sphere"]) == 2
 
 
 def _reference_raw():
-    return json.loads((REPO / "scenes" / "sphere.json").read_text())
+    return json.loads(resolve_scene("sphere").read_text())
 
 
 def _bad(mutate):
@@ -125,13 +127,12 @@ def test_bad_scene_is_one_line_naming_the_file_and_key(case, tmp_path):
     assert key in message, message
 
 
-def test_non_finite_numbers_are_rejected(tmp_path):
+@pytest.mark.parametrize("good, bad, key", [('"ks": 5000.0', '"ks": NaN', "cloth.ks"),
+                                            ('"density": 150.0', '"density": Infinity', "cloth.density")])
+def test_non_finite_numbers_are_rejected(tmp_path, good, bad, key):
     path = tmp_path / "nan.json"
-    path.write_text(json.dumps(_reference_raw()).replace('"ks": 5000.0', '"ks": NaN'))
-    with pytest.raises(SceneError, match="cloth.ks"):
-        load_scene(path)
-    path.write_text(json.dumps(_reference_raw()).replace('"density": 150.0', '"density": Infinity'))
-    with pytest.raises(SceneError, match="cloth.density"):
+    path.write_text(json.dumps(_reference_raw()).replace(good, bad))
+    with pytest.raises(SceneError, match=key):
         load_scene(path)
 
 
@@ -147,14 +148,17 @@ def test_malformed_files(tmp_path, text, expected):
     assert expected in str(info.value) or "cannot read" in str(info.value)
 
 
-def test_missing_and_unknown_scenes():
+def test_a_missing_scene_file():
     with pytest.raises(SceneError, match="no such scene file"):
         load_scene("/nonexistent/scene.json")
+
+
+def test_an_unknown_builtin_name():
     with pytest.raises(SceneError, match="not a built-in scene"):
         load_scene("pinned3")
 
 
-def test_cli_reports_bad_scene_without_traceback_and_exit_2(tmp_path):
+def test_cli_reports_bad_scene_without_traceback_and_exit_2(tmp_path, run_cli):
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(_bad(lambda r: r["cloth"].update(ks=-1))))
     out = tmp_path / "never.mcap"
@@ -166,12 +170,41 @@ def test_cli_reports_bad_scene_without_traceback_and_exit_2(tmp_path):
     assert not out.exists()
 
 
-def test_cli_bad_override_names_the_key(tmp_path):
+def test_cli_bad_override_names_the_key(tmp_path, run_cli):
     result = run_cli("simulate", "pinned2", "--set", "cloth.num_width_points=1", "--out", str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "cloth.num_width_points" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_cli_override_without_equals_shows_the_form(tmp_path, run_cli):
     result = run_cli("simulate", "pinned2", "--set", "nonsense", "--out", str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "KEY.PATH=VALUE" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _resized(name, *size):
+    return load_scene(name, resize_overrides(name, *size))[0]["cloth"]
+
+
+def test_resize_keeps_pinned2s_pins_on_the_top_corners():
+    cloth = _resized("pinned2", 16)
+    assert (cloth["num_width_points"], cloth["num_height_points"]) == (16, 16)
+    assert cloth["pinned"] == [[0, 0], [15, 0]]
+
+
+def test_resize_keeps_pinned4s_corners_corners():
+    assert _resized("pinned4", 10)["pinned"] == [[0, 0], [0, 9], [9, 0], [9, 9]]
+
+
+def test_resize_to_a_non_square_grid():
+    cloth = _resized("pinned4", 10, 6)
+    assert (cloth["num_width_points"], cloth["num_height_points"]) == (10, 6)
+    assert cloth["pinned"] == [[0, 0], [0, 5], [9, 0], [9, 5]]
+
+
+def test_resize_gives_set_overrides():
+    assert resize_overrides("pinned2", 16) == ["cloth.num_width_points=16", "cloth.num_height_points=16",
+                                               "cloth.pinned=[[0, 0], [15, 0]]"]
 
 
 def test_validate_scene_rejects_non_objects():
