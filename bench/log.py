@@ -5,24 +5,19 @@ import tempfile
 import time
 from pathlib import Path
 
+from pipeline.stages.simulate import run_to_log
 from schemas.log import LogWriter
 from schemas.scene import load_scene
-from sim import Simulator, build_model
 
 
 def _run(scene, frames: int, path: Path | None) -> float:
-    model = build_model(scene)
-    sim = Simulator(model)
+    """The simulate stage's loop, with no log or writing one (model building included in both)."""
     start = time.perf_counter()
     if path is None:
-        for _ in sim.frames(frames):
-            pass
+        run_to_log(scene, "bench", frames, None)
     else:
-        with open(path, "wb") as f, LogWriter(f) as writer:
-            writer.write_header(scene, {}, "bench", {}, model.num_width_points, model.num_height_points,
-                                model.triangles, model.uvs, model.pinned_indices)
-            for frame in sim.frames(frames):
-                writer.write_frame(frame.index, frame.sim_time, frame.positions, frame.normals, frame.stats)
+        with open(path, "wb") as f:
+            run_to_log(scene, "bench", frames, LogWriter(f))
     return time.perf_counter() - start
 
 

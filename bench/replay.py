@@ -45,8 +45,8 @@ def _peak_rss_mb(log: Path, rrd: Path, frames: int) -> float:
 def run(quick: bool) -> dict:
     import rerun as rr
 
-    from pipeline.cli import main
-    from pipeline.replay_entities import send_frames
+    from pipeline.cli.main import main
+    from pipeline.stages.rerun_entities import send_frames
     from schemas.log import open_log
 
     repeats = 1 if quick else 3

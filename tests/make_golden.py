@@ -1,29 +1,23 @@
 """`make golden`: regenerate tests/golden/*.mcap, each reference scene at 16x16 for 75 frames (through first contact).
 
 Run it only when a physics change is intended, and say so in the commit: the golden test compares every
-frame against these files (tests/test_golden.py states the tolerance).
+frame against these files (tests/pipeline/test_golden.py states the tolerance).
 """
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
-from schemas.scene import builtin_scene_names, load_scene
+from schemas.scene import builtin_scene_names, resize_overrides
 
 GOLDEN_DIR = Path(__file__).with_name("golden")
 GOLDEN_SIZE = 16
 GOLDEN_FRAMES = 75
 
 
-def reduced_overrides(scene_name: str, size: int = GOLDEN_SIZE) -> list[str]:
-    """--set overrides that shrink a reference scene to size x size, its pins moved to the same grid corners."""
-    scene, _ = load_scene(scene_name)
-    cloth = scene["cloth"]
-    nw, nh = cloth["num_width_points"], cloth["num_height_points"]
-    pins = [[round(x * (size - 1) / (nw - 1)), round(y * (size - 1) / (nh - 1))] for x, y in cloth["pinned"]]
-    return [f"cloth.num_width_points={size}", f"cloth.num_height_points={size}",
-            f"cloth.pinned={json.dumps(pins)}"]
+def reduced_overrides(scene_name: str) -> list[str]:
+    """--set overrides that shrink a reference scene to the golden size, its pins moved to the same corners."""
+    return resize_overrides(scene_name, GOLDEN_SIZE)
 
 
 def golden_command(scene_name: str, out: Path) -> list[str]:
@@ -34,7 +28,7 @@ def golden_command(scene_name: str, out: Path) -> list[str]:
 
 
 def main() -> int:
-    from pipeline.cli import main as clothsim
+    from pipeline.cli.main import main as clothsim
     GOLDEN_DIR.mkdir(exist_ok=True)
     for name in builtin_scene_names():
         code = clothsim(golden_command(name, GOLDEN_DIR / f"{name}.mcap"))

@@ -29,10 +29,10 @@ def simulate_variant(scene: dict, source: str, frames: int, out: Path) -> tuple[
     out.parent.mkdir(parents=True, exist_ok=True)
     with open(part, "wb") as stream:
         result = run_to_log(scene, source, frames, LogWriter(stream), stop=stop_requested)
-    if result.status == INTERRUPTED:
+    if result.status == INTERRUPTED:  # the sweep says why in its table
         part.unlink(missing_ok=True)
-    else:
-        os.replace(part, out)
+        return result.status, "", result.frames_written
+    os.replace(part, out)
     return result.status, result.reason, result.frames_written
 
 

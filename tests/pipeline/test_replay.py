@@ -15,14 +15,15 @@ import pytest
 from mcap.reader import make_reader
 from rerun.chunk import RrdReader
 
-from pipeline.cli import main
+from pipeline.cli.main import main
 from pipeline.errors import UserError
-from pipeline.replay import DEFAULT_VIEWER_PORT, viewer_url
-from pipeline.replay_entities import CLOTH, PINNED, PLANES, SCENE_DOCUMENT, SPHERES, STAT_SERIES, WORLD
+from pipeline.cli.replay import viewer_url
+from pipeline.stages.replay import DEFAULT_VIEWER_PORT
+from pipeline.stages.rerun_entities import CLOTH, PINNED, PLANES, SCENE_DOCUMENT, SPHERES, STAT_SERIES, WORLD
 from schemas.log import TOPIC_FRAME, LogWriter, open_log
 
 BASE_ENTITIES = {WORLD, CLOTH, SCENE_DOCUMENT, *STAT_SERIES.values()}
-GOLDEN = Path(__file__).with_name("golden")
+GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 
 
 def golden_path(name: str) -> Path:

@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from pipeline.cli import main
-from pipeline.study import pareto_front
+from pipeline.cli.main import main
+from pipeline.experiments.study.score import pareto_front
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

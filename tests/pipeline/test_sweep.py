@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pipeline.cli import main
+from pipeline.cli.main import main
 from pipeline.errors import UserError
-from pipeline.sweep_report import read_csv
-from pipeline.sweep_spec import (build_sweep, expand, name_variants, parse_vary, preset_names, scene_hash,
-                                 split_values)
+from pipeline.experiments.sweep.plan import name_variants, scene_hash
+from pipeline.experiments.sweep.report import read_csv
+from pipeline.experiments.sweep.spec import build_sweep, expand, parse_vary, preset_names, split_values
 
 pytestmark = pytest.mark.xdist_group("sweep")  # the module's sweeps share fixtures: keep them on one worker
 
@@ -186,16 +186,15 @@ def test_diverging_and_invalid_variants_do_not_stop_the_others(tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path):
+def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path, repo):
     import signal
     import subprocess
     import sys
     import time
-    from tests.conftest import REPO
     command = [sys.executable, "-m", "pipeline", "sweep", "pinned2", *SMALL, "--set", "cloth.ks=500",
                "--vary", "simulation.simulation_steps=1,5000", "--frame", "299", "--workers", "2", "--no-render",
                "--out", str(tmp_path), "--quiet"]
-    process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(command, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         while not list((tmp_path / "logs").glob("*steps=1.mcap")) and time.monotonic() < deadline:

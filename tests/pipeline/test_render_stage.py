@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pipeline.cli import build_parser
+from pipeline.cli.main import build_parser
 from pipeline.errors import UserError
 from schemas.log import LogWriter, open_log
 
-GOLDEN = Path(__file__).parent / "golden"
+GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 PINNED2, SPHERE = GOLDEN / "pinned2.mcap", GOLDEN / "sphere.mcap"
 
 

@@ -2,10 +2,12 @@
 is readable with a warning that says so. Never a traceback."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from tests.conftest import GOLDEN, run_cli
+GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 
 
 def _damaged(kind: str, tmp_path):
@@ -36,7 +38,7 @@ COMMANDS = {
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 @pytest.mark.parametrize("kind", ["empty", "truncated", "flipped", "wrong-schema"])
-def test_damaged_log(command, kind, tmp_path):
+def test_damaged_log(command, kind, tmp_path, run_cli):
     log = _damaged(kind, tmp_path)
     result = run_cli(*COMMANDS[command](log, tmp_path / "out"), timeout=120)
     assert "Traceback" not in result.stderr, result.stderr

@@ -10,10 +10,8 @@ import numpy as np
 import pytest
 
 from schemas.log import open_log
-from schemas.scene import builtin_scene_names
+from schemas.scene import builtin_scene_names, load_scene
 from sim import Simulator, build_model
-from schemas.scene import load_scene
-from tests.conftest import GOLDEN
 from tests.make_golden import GOLDEN_FRAMES, reduced_overrides
 
 TOLERANCE_M = 1e-5
@@ -33,8 +31,8 @@ def first_difference(golden_path, scene) -> str | None:
 
 
 @pytest.mark.parametrize("name", builtin_scene_names())
-def test_fresh_run_matches_the_golden_log(name):
-    path = GOLDEN / f"{name}.mcap"
+def test_fresh_run_matches_the_golden_log(name, golden_dir):
+    path = golden_dir / f"{name}.mcap"
     log = open_log(path)
     assert log.frame_count == GOLDEN_FRAMES and log.finalised
     scene, _ = load_scene(name, reduced_overrides(name))
@@ -44,7 +42,7 @@ def test_fresh_run_matches_the_golden_log(name):
 
 
 @pytest.mark.parametrize("name", ["pinned2", "sphere"])
-def test_golden_check_fails_when_the_physics_is_perturbed(name):
+def test_golden_check_fails_when_the_physics_is_perturbed(name, golden_dir):
     scene, _ = load_scene(name, reduced_overrides(name) + ["cloth.ks=" + str(5000 * 1.01)])
-    difference = first_difference(GOLDEN / f"{name}.mcap", scene)
+    difference = first_difference(golden_dir / f"{name}.mcap", scene)
     assert difference is not None and "frame" in difference and "vertex" in difference
