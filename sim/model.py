@@ -57,6 +57,13 @@ class Model:
     def pinned_indices(self) -> np.ndarray:
         return np.flatnonzero(self.pinned).astype(np.uint32)
 
+    def active_springs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(springs, rest_lengths, ks) of the springs that exert force (a disabled kind's have ks 0), in creation
+        order, contiguous for the kernels."""
+        active = self.spring_ks > 0
+        return (np.ascontiguousarray(self.springs[active]), np.ascontiguousarray(self.rest_lengths[active]),
+                np.ascontiguousarray(self.spring_ks[active]))
+
 
 def _direction_rest(pairs, kinds, rest, nw, nh):
     """Scatter the spring list's rest lengths into per-direction grids (owner-indexed)."""

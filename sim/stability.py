@@ -26,12 +26,9 @@ MAX_AUTO_SUBSTEPS = 4096
 def largest_stiffness_eigenvalue(model, iterations: int = 2000, rtol: float = 1e-7) -> float:
     """Largest eigenvalue of M^-1 K over the free masses (1/s^2), K the spring stiffness at rest."""
     free = ~model.pinned
-    active = model.spring_ks > 0
-    if not free.any() or not active.any():
+    springs, rest, ks = model.active_springs()
+    if not free.any() or springs.shape[0] == 0:
         return 0.0
-    springs = np.ascontiguousarray(model.springs[active])
-    rest = np.ascontiguousarray(model.rest_lengths[active])
-    ks = np.ascontiguousarray(model.spring_ks[active])
     n = model.num_masses
     blocks = np.zeros((springs.shape[0], 6))
     spring_forces_and_blocks(model.rest_positions, springs, rest, ks, np.zeros((n, 3)), blocks)

@@ -17,10 +17,7 @@ class ImplicitIntegrator:
         self.cg_tolerance = float(cg_tolerance)
         self.cg_max_iterations = int(cg_max_iterations)
         self.corrections = Corrections(model, stretch_limit)
-        active = model.spring_ks > 0
-        self._springs = np.ascontiguousarray(model.springs[active])
-        self._rest = np.ascontiguousarray(model.rest_lengths[active])
-        self._ks = np.ascontiguousarray(model.spring_ks[active])
+        self._springs, self._rest, self._ks = model.active_springs()
         n = model.num_masses
         self._blocks = np.zeros((self._springs.shape[0], 6))
         self._work = [np.zeros((n, 3)) for _ in range(7)]  # force, dv, r, z, p, q, preconditioner

@@ -20,10 +20,8 @@ class XPBDIntegrator:
         self.model = model
         self.iterations = int(iterations)
         self.corrections = Corrections(model, stretch_limit)
-        active = model.spring_ks > 0  # a disabled kind is no constraint at all
-        self._springs = np.ascontiguousarray(model.springs[active])
-        self._rest = np.ascontiguousarray(model.rest_lengths[active])
-        self._compliance = 1.0 / model.spring_ks[active]
+        self._springs, self._rest, ks = model.active_springs()  # a disabled kind is no constraint at all
+        self._compliance = 1.0 / ks
         self._inverse_mass = np.where(model.pinned, 0.0, 1.0 / model.mass)
         self._lambdas = np.zeros(self._springs.shape[0])
         self._damping_rate = model.damping / model.dt
