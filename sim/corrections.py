@@ -12,6 +12,7 @@ from sim.kernels.collisions import collide_objects
 from sim.kernels.constraint import MAX_STRETCH, stretch_pass, stretch_tables
 from sim.kernels.self_collision import build_hash, screen_worthwhile, self_collide, table_size
 from sim.kernels.springs import DIRECTIONS
+from sim.modes import SelfCollision
 
 # Per-frame counters, summed over substeps.
 CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS = 0, 1, 2
@@ -45,7 +46,7 @@ class Corrections:
         self.counters = np.zeros(3, dtype=np.int64)
         self.has_objects = model.planes.shape[0] + model.spheres.shape[0] > 0
         self._contacts = np.zeros(n, dtype=np.uint8)
-        self.hash = SelfCollisionTables(n) if model.self_collision != "off" else None
+        self.hash = SelfCollisionTables(n) if model.self_collision is not SelfCollision.OFF else None
         self.stretch = stretch_tables(model.springs, model.rest_lengths, model.pinned, model.num_width_points,
                                       DIRECTIONS, MAX_STRETCH)
         self.last_corrected = 0  # springs the last substep's pass corrected
@@ -53,7 +54,8 @@ class Corrections:
     def self_collide(self, x) -> int:
         m, h = self.model, self.hash
         build_hash(x, m.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
-        h.last_moved = self_collide(x, m.pinned, m.thickness, float(m.substeps), m.self_collision == "neighbours",
+        h.last_moved = self_collide(x, m.pinned, m.thickness, float(m.substeps),
+                                    m.self_collision is SelfCollision.NEIGHBOURS,
                                     h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged,
                                     h.dirty, h.local, h.local_keys, h.local_hits, h.runs, h.work,
                                     screen_worthwhile(x.shape[0], h.last_moved))

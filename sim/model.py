@@ -7,8 +7,8 @@ import numpy as np
 
 from sim import grid
 from sim.kernels.springs import DIRECTIONS
+from sim.modes import SelfCollision
 
-SELF_COLLISION_MODES = ("off", "reference", "neighbours")
 REFERENCE_SUBSTEPS = 30  # the step a scene's damping percent refers to when simulation_steps is "auto"
 
 
@@ -39,7 +39,7 @@ class Model:
     spheres: np.ndarray  # (K, 5): origin xyz, radius, friction
     planes: np.ndarray  # (P, 7): point xyz, unit normal xyz, friction
     thickness: float
-    self_collision: str  # 'off' | 'reference' | 'neighbours'
+    self_collision: SelfCollision
     hash_box: np.ndarray  # (3,) box size of the self-collision hash
     triangles: np.ndarray  # (M, 3) uint32, for normals and rendering
     uvs: np.ndarray  # (N, 2) float32
@@ -122,10 +122,6 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
     planes = np.array([[*p["point"], *p["normal"], p["friction"]] for p in scene.get("plane", [])],
                       dtype=np.float64).reshape(-1, 7)
 
-    mode = settings["self_collision"]
-    mode = {True: "reference", False: "off"}.get(mode, mode)
-    if mode not in SELF_COLLISION_MODES:
-        raise ValueError(f"simulation.self_collision: unknown mode {mode!r}")
     box_w, box_h = 3.0 * width / nw, 3.0 * height / nh
 
     return Model(
@@ -144,7 +140,7 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
         direction_active=kind_ks[direction_kinds] > 0,
         spheres=spheres, planes=planes,
         thickness=float(cloth["thickness"]),
-        self_collision=mode,
+        self_collision=SelfCollision.from_scene(settings["self_collision"]),
         hash_box=np.array([box_w, box_h, max(box_w, box_h)]),
         triangles=grid.grid_triangles(nw, nh), uvs=grid.grid_uvs(nw, nh),
     )

@@ -8,6 +8,7 @@ from sim.corrections import Corrections, SelfCollisionTables
 from sim.kernels.springs import forces_verlet_parallel, forces_verlet_serial, padded_rest
 from sim.kernels.springs import scratch as springs_scratch
 from sim.kernels.substeps import verlet_substeps, verlet_substeps_parallel
+from sim.modes import SelfCollision
 
 # Below this many masses one thread wins: a parallel launch costs a microsecond or two, twice a substep, and on
 # a shared machine the second core may be busy, which stalls every launch until the scheduler frees it.
@@ -65,8 +66,8 @@ class VerletIntegrator:
             count, self.chunks, state.positions, state.last_positions, scratch.positions, scratch.last_positions,
             (m.pinned, self._planes, self._rest, self._ks, self._external, m.mass, 1.0 - m.damping, dt,
              self._springs, self._forces),
-            (c.hash is not None, m.self_collision == "neighbours", m.hash_box, m.thickness, float(m.substeps),
-             last_moved),
+            (c.hash is not None, m.self_collision is SelfCollision.NEIGHBOURS, m.hash_box, m.thickness,
+             float(m.substeps), last_moved),
             (h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
              h.local_keys, h.local_hits, h.runs, h.work),
             (c.has_objects, m.planes, m.spheres, c._contacts),
