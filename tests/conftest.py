@@ -1,6 +1,7 @@
 """Shared set-ups, as fixtures: scenes built in code, the reference data beside the checkout, a CLI runner.
 
-Tests take these by name (`def test_x(make_scene, run_cli)`); nothing imports this file. The golden-data
+Tests take these by name (`def test_x(make_scene, run_cli)`); nothing imports this file. They return constants
+and functions, so they are session-scoped: a module-scoped fixture may use them too. The golden-data
 tools (tests/make_golden.py, tests/make_golden_images.py, tests/warm.py) are ordinary modules."""
 from __future__ import annotations
 
@@ -55,19 +56,19 @@ def _run_cli(*args: str, timeout: float = 300, **kwargs) -> subprocess.Completed
                           timeout=timeout, cwd=kwargs.pop("cwd", REPO), env=env, **kwargs)
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def repo() -> Path:
     """The checkout's root (the CLI runs from here)."""
     return REPO
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def golden_dir() -> Path:
     """tests/golden: the golden logs (16x16, 75 frames) and images."""
     return GOLDEN
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def reference_dir() -> Path:
     """../shared/reference: the original's scenes and the C++ trajectories (skips where it is absent)."""
     if not REFERENCE.is_dir():
@@ -75,31 +76,31 @@ def reference_dir() -> Path:
     return REFERENCE
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def make_scene():
     """make_scene(cloth={...}, simulation={...}, sphere=...) -> a validated 8x8 test scene."""
     return _make_scene
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def reference_scene():
     """reference_scene("pinned2", "cloth.ks=500", ...) -> a built-in scene with --set overrides."""
     return _reference_scene
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def pinned_grid():
     """pinned_grid(points, ks, *overrides) -> pinned2 at points x points, self-collision off."""
     return _pinned_grid
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def at_step():
     """at_step(scene, dt) -> the scene with one substep per frame of length dt."""
     return _at_step
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def run_cli():
     """run_cli("simulate", "pinned2", ...) -> CompletedProcess of `clothsim ...` in a fresh interpreter."""
     return _run_cli
