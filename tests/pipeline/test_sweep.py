@@ -209,7 +209,8 @@ def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path, repo):
     assert quick["outcome"] == "complete" and (tmp_path / "logs" / quick["log"]).exists()
     assert slow["outcome"] == "interrupted" and "Ctrl-C" in slow["reason"]
     assert "1 simulated" in out  # the stopped run wrote no log and is not counted
-    assert [p.name for p in (tmp_path / "logs").iterdir()] == [quick["log"]]  # no partial log left behind
+    logs = [p.name for p in (tmp_path / "logs").iterdir() if not p.name.startswith(".")]  # claims are hidden
+    assert logs == [quick["log"]]  # no partial log left behind
 
 
 def test_a_key_no_variant_accepts_is_one_line_and_writes_nothing(tmp_path, capsys):
@@ -234,3 +235,22 @@ def test_bad_input_is_refused_before_anything_runs(tmp_path, capsys):
     assert "nosuch: no such scene" in err and "unknown shader 'glitter'" in err and "--frames" in err
     assert "--workers: must be at least 1, got 0" in err
     assert not list(tmp_path.rglob("*.mcap"))
+
+
+@pytest.mark.slow
+def test_two_sweeps_into_one_folder_share_their_logs(tmp_path, repo):
+    """Started together with the same arguments: neither fails, each log is simulated once and both tables
+    agree (which run found a log cached depends on timing, so that column is left out)."""
+    import subprocess
+    import sys
+    command = [sys.executable, "-m", "pipeline", "sweep", *FOUR, "--workers", "1", "--out", str(tmp_path), "--quiet"]
+    runs = [subprocess.Popen(command, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            for _ in range(2)]
+    outputs = [run.communicate(timeout=300) for run in runs]
+    assert [run.returncode for run in runs] == [0, 0], [err for _, err in outputs]
+    simulated = sum(int(out.split(" simulated")[0].rsplit(" ", 1)[-1]) for out, _ in outputs)
+    assert simulated == 4  # four variants, four distinct logs, each written by one of the two
+    table = read_csv(tmp_path / "results.csv", drop=("wall_s", "cached"))
+    assert [row["outcome"] for row in table] == ["complete"] * 4
+    logs = sorted(p.name for p in (tmp_path / "logs").iterdir() if not p.name.startswith("."))
+    assert logs == sorted(row["log"] for row in table)

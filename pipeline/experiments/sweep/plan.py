@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+import time
 from pathlib import Path
 
 from pipeline.errors import UserError
@@ -122,7 +123,8 @@ def plan_tasks(sweep: Sweep, variants: list, source: str, log_dir: Path, tile_di
                 continue
         task = {"log_name": log_name, "scene": members[0].scene, "source": source, "frames": sweep.frames,
                 "measure_frame": sweep.frame, "simulate": not cached, "renders": list(renders.values()),
-                "threads": threads, "log_path": str(log_path.resolve()) if shares_files else None}
+                "threads": threads, "log_path": str(log_path.resolve()) if shares_files else None,
+                "planned_at": time.time()}
         if cached:
             from schemas.log import open_log
             task["frame_count"] = open_log(log_path).frame_count

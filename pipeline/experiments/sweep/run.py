@@ -10,6 +10,7 @@ from pathlib import Path
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.experiments.executors import drive, make_executor
 from pipeline.experiments.sweep.plan import check_look, name_variants, plan_tasks
+from pipeline.experiments.sweep.report import private_name
 from pipeline.experiments.sweep.spec import build_sweep, expand
 
 DEFAULT_OUT = Path("out/sweeps")
@@ -28,7 +29,7 @@ class SweepSummary:
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
-    part = path.with_name(path.name + ".part")
+    part = private_name(path)
     part.write_bytes(data)
     part.replace(path)
 

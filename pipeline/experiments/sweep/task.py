@@ -6,17 +6,35 @@ boundary. Logs are written to NAME.part and renamed when done, so a log under it
 finished one. Tiles go through the render stage in memory and come back as PNG bytes."""
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import io
 import os
 import tempfile
 import time
 from pathlib import Path
 
+from pipeline.experiments.sweep.plan import finished_log
 from pipeline.experiments.sweep.report import measure_or_fail
 from pipeline.experiments.sweep.spec import shown_frame
 from pipeline.experiments.workers import stop_requested, use_threads
 
 FAILED = "failed"
+
+
+@contextlib.contextmanager
+def claimed(log_path: Path):
+    """Hold the log's claim: another sweep writing into the same folder waits here until this one's log is
+    finished, then finds it and reuses it. The claim is a lock on a hidden file beside the log, kept (a lock
+    file removed while another process waits on it would let a third in)."""
+    lock = log_path.with_name(f".{log_path.name}.lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def simulate_variant(scene: dict, source: str, frames: int, out: Path) -> tuple[str, str, int]:
@@ -57,6 +75,29 @@ def render_tile(log_path: Path, frame: int, args: list) -> bytes:
     return buffer.getvalue()
 
 
+def _made_meanwhile(log_path: Path, task: dict) -> bool:
+    """A finished log written since this task was planned (so also with --force, an older one is not taken)."""
+    try:
+        newer = log_path.stat().st_mtime >= task.get("planned_at", float("inf"))
+    except FileNotFoundError:
+        return False
+    return newer and finished_log(log_path, task["frames"])
+
+
+def _finished(log_path: Path) -> tuple[str, str, int]:
+    from schemas.log import open_log
+    log = open_log(log_path)
+    return log.run.get("status", "complete"), log.run.get("reason", ""), log.frame_count
+
+
+def _simulate_or_fail(task: dict, log_path: Path) -> tuple[str, str, int]:
+    try:
+        return simulate_variant(task["scene"], task["source"], task["frames"], log_path)
+    except Exception as exc:  # a variant that cannot run is reported, the sweep goes on
+        log_path.with_name(log_path.name + ".part").unlink(missing_ok=True)
+        return FAILED, f"{exc.__class__.__name__}: {exc}", 0
+
+
 def run_task(task: dict) -> dict:
     """Simulate (unless the log is cached), measure and render; never raises for a variant's own failure."""
     use_threads(task.get("threads"))
@@ -70,13 +111,14 @@ def run_task(task: dict) -> dict:
             log_path.write_bytes(task["log_bytes"])
         frame_count = task.get("frame_count")
         if task["simulate"]:
-            try:
-                status, reason, frame_count = simulate_variant(task["scene"], task["source"], task["frames"],
-                                                               log_path)
-            except Exception as exc:  # a variant that cannot run is reported, the sweep goes on
-                status, reason, frame_count = FAILED, f"{exc.__class__.__name__}: {exc}", 0
-                log_path.with_name(log_path.name + ".part").unlink(missing_ok=True)
-            result.update(status=status, reason=reason, simulated=True)
+            with contextlib.nullcontext() if returning else claimed(log_path):
+                if not returning and _made_meanwhile(log_path, task):  # by another sweep sharing the folder
+                    status, reason, frame_count = _finished(log_path)
+                    simulated = False
+                else:
+                    status, reason, frame_count = _simulate_or_fail(task, log_path)
+                    simulated = True
+            result.update(status=status, reason=reason, simulated=simulated)
             if status in ("interrupted", FAILED):
                 result["task_wall"] = time.perf_counter() - started
                 return result
