@@ -4,16 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim import Simulator, build_model
+from sim import SelfCollision, Simulator, build_model
 from sim.grid import BENDING, SHEARING, STRUCTURAL, grid_springs
 from sim.kernels.diagnostics import max_strain
 from sim.state import State
-from tests.conftest import make_scene, reference_scene
 
 QUIET = {"self_collision": False}
 
 
-def test_spring_counts_of_a_50x50_cloth():
+def test_spring_counts_of_a_50x50_cloth(reference_scene):
     model = build_model(reference_scene("pinned2"))
     counts = np.bincount(model.spring_kinds, minlength=3)
     assert counts.tolist() == [4900, 4802, 4800]
@@ -29,10 +28,13 @@ def test_springs_are_created_per_mass_in_row_major_order():
     assert np.all(np.diff(pairs[:, 0]) >= 0)
 
 
-def test_grid_positions_horizontal_and_vertical():
+def test_grid_positions_horizontal(make_scene):
     h = build_model(make_scene({"num_width_points": 5, "num_height_points": 3, "width": 2.0, "height": 1.0}))
     assert np.allclose(h.rest_positions[:, 1], 1.0)
     assert np.allclose(h.rest_positions[7], [1.0, 1.0, 0.5])  # index y*nw + x = 1*5 + 2
+
+
+def test_grid_positions_vertical_with_a_fixed_seed(make_scene):
     v = build_model(make_scene({"orientation": 1, "num_width_points": 20, "num_height_points": 20}))
     z = v.rest_positions[:, 2]
     assert np.all(np.abs(z) <= 1e-3) and z.std() > 1e-4
@@ -41,12 +43,24 @@ def test_grid_positions_horizontal_and_vertical():
     assert np.array_equal(again.rest_positions, v.rest_positions)  # a fixed seed repeats
 
 
-def test_mass_timestep_and_bending_stiffness():
-    model = build_model(make_scene({"width": 2.0, "height": 0.5, "density": 10.0, "ks": 100.0,
-                                    "num_width_points": 4, "num_height_points": 5},
-                                   {"frames_per_sec": 60, "simulation_steps": 10}))
-    assert model.mass == pytest.approx(2.0 * 0.5 * 10.0 / 4 / 5)
-    assert model.dt == 1.0 / 60 / 10
+@pytest.fixture
+def material_model(make_scene):
+    """A 2 x 0.5 m cloth of 4 x 5 masses, density 10, ks 100, at 60 frames of 10 substeps a second."""
+    return build_model(make_scene({"width": 2.0, "height": 0.5, "density": 10.0, "ks": 100.0,
+                                   "num_width_points": 4, "num_height_points": 5},
+                                  {"frames_per_sec": 60, "simulation_steps": 10}))
+
+
+def test_mass_is_the_cloth_mass_over_the_masses(material_model):
+    assert material_model.mass == pytest.approx(2.0 * 0.5 * 10.0 / 4 / 5)
+
+
+def test_timestep_is_one_over_fps_over_substeps(material_model):
+    assert material_model.dt == 1.0 / 60 / 10
+
+
+def test_bending_springs_get_a_fifth_of_ks(material_model):
+    model = material_model
     ks = {k: set(model.spring_ks[model.spring_kinds == k]) for k in (STRUCTURAL, SHEARING, BENDING)}
     assert ks == {STRUCTURAL: {100.0}, SHEARING: {100.0}, BENDING: {20.0}}
 
@@ -66,7 +80,7 @@ def _zero_crossings(t, signal):
     return t[idx] - s[idx] * (t[idx + 1] - t[idx]) / (s[idx + 1] - s[idx])
 
 
-def test_pinned_spring_oscillates_with_the_analytic_period():
+def test_pinned_spring_oscillates_with_the_analytic_period(make_scene):
     """A vertical 2x2 cloth, top row pinned, only structural springs, no damping: each bottom mass hangs on one
     vertical spring (the horizontal one stays at rest length by symmetry): period 2 pi sqrt(m / ks)."""
     ks, density = 100.0, 1.0
@@ -86,7 +100,7 @@ def test_pinned_spring_oscillates_with_the_analytic_period():
     assert sim.integrator.counters[0] == 0
 
 
-def test_free_fall_follows_half_g_t_squared():
+def test_free_fall_follows_half_g_t_squared(make_scene):
     scene = make_scene({"damping": 0.0}, QUIET)
     model = build_model(scene)
     sim = Simulator(model)
@@ -109,7 +123,7 @@ def _energy(model, state):
     return kinetic + elastic + potential
 
 
-def test_energy_stays_bounded_without_damping_or_constraint():
+def test_energy_stays_bounded_without_damping_or_constraint(make_scene):
     scene = make_scene({"damping": 0.0, "num_width_points": 6, "num_height_points": 6, "ks": 5000.0,
                         "pinned": [[0, 0], [5, 0]]}, {**QUIET, "gravity": [0, 0, 0]})
     model = build_model(scene)
@@ -125,46 +139,64 @@ def test_energy_stays_bounded_without_damping_or_constraint():
     assert abs(np.mean(energies[-500:]) - np.mean(energies[:500])) < 0.02 * start
 
 
-def test_stretch_limit_corrects_each_spring_to_1_1_rest_in_creation_order():
+@pytest.fixture
+def corner_pulled(make_scene):
+    """(model, x): a 3x2 cloth pinned at mass 0, its far corner (mass 5) pulled away."""
+    model = build_model(make_scene({"num_width_points": 3, "num_height_points": 2, "pinned": [[0, 0]]}, QUIET))
+    x = model.rest_positions.copy()
+    x[5] += [0.3, 0.2, -0.1]
+    return model, x
+
+
+def test_stretch_limit_corrects_a_spring_to_1_1_rest_split_half_and_half(corner_pulled):
     """Each correction leaves its own spring at exactly 1.1x rest; with one pass in creation order a later
     correction may re-stretch an earlier spring (the reference's behaviour), so the whole cloth stays close."""
     from sim.kernels.constraint import limit_stretch
-    model = build_model(make_scene({"num_width_points": 3, "num_height_points": 2, "pinned": [[0, 0]]}, QUIET))
-    x = model.rest_positions.copy()
-    x[5] += [0.3, 0.2, -0.1]  # the far corner, pulled away
+    model, x = corner_pulled
     lone = np.array([[5, 4]])
     y = x.copy()
     assert limit_stretch(y, lone, model.rest_lengths[:1] * 0 + np.linalg.norm(x[5] - x[4]) / 1.5,
                          model.pinned, 1.1) == 1
     assert np.linalg.norm(y[5] - y[4]) == pytest.approx(1.1 * np.linalg.norm(x[5] - x[4]) / 1.5)
     assert np.allclose((y[5] + y[4]) / 2, (x[5] + x[4]) / 2)  # split half and half
-    # one end pinned: the free end takes it all
+
+
+def test_stretch_limit_gives_the_free_end_all_when_one_end_is_pinned(corner_pulled):
+    from sim.kernels.constraint import limit_stretch
+    model, x = corner_pulled
     z = x.copy()
     z[1] += [0.5, 0, 0]
     limit_stretch(z, np.array([[0, 1]]), np.array([0.5]), model.pinned, 1.1)
     assert np.array_equal(z[0], x[0]) and np.linalg.norm(z[1] - z[0]) == pytest.approx(0.55)
+
+
+def test_stretch_limit_skips_a_spring_with_both_ends_pinned(corner_pulled):
+    from sim.kernels.constraint import limit_stretch
+    model, x = corner_pulled
     both = model.pinned.copy()
     both[1] = True
-    w = z.copy()
-    assert limit_stretch(w, np.array([[0, 1]]), np.array([0.1]), both, 1.1) == 0 and np.array_equal(w, z)
+    w = x.copy()
+    w[1] += [0.5, 0, 0]
+    before = w.copy()
+    assert limit_stretch(w, np.array([[0, 1]]), np.array([0.1]), both, 1.1) == 0 and np.array_equal(w, before)
 
 
-def test_stretch_stays_near_the_limit_through_the_reference_run():
+def test_stretch_stays_near_the_limit_through_the_reference_run(reference_scene):
     model = build_model(reference_scene("pinned2"))
     sim = Simulator(model)
     worst = max(_run_substeps(sim, 900, every=lambda s: max_strain(s.positions, model.springs,
                                                                     model.rest_lengths)))
     assert 0.09 < worst < 0.15  # measured 0.132 over the first second: one sequential pass, as the reference
-    assert worst < 0.5 * max_strain_without_limit()
+    assert worst < 0.5 * max_strain_without_limit(reference_scene)
 
 
-def max_strain_without_limit() -> float:
+def max_strain_without_limit(reference_scene) -> float:
     model = build_model(reference_scene("pinned2"))
     sim = Simulator(model, stretch_limit=False)
     return max(_run_substeps(sim, 900, every=lambda s: max_strain(s.positions, model.springs, model.rest_lengths)))
 
 
-def test_pinned_masses_never_move():
+def test_pinned_masses_never_move(reference_scene):
     model = build_model(reference_scene("pinned4", "cloth.num_width_points=20", "cloth.num_height_points=20",
                                         "cloth.pinned=[[0, 0], [0, 19], [19, 0], [19, 19]]"))
     sim = Simulator(model)
@@ -174,7 +206,24 @@ def test_pinned_masses_never_move():
     assert not np.allclose(sim.state.positions, model.rest_positions)
 
 
-def test_a_disabled_kind_exerts_no_force():
+@pytest.mark.parametrize("value, mode", [(True, SelfCollision.REFERENCE), ("reference", SelfCollision.REFERENCE),
+                                         ("neighbours", SelfCollision.NEIGHBOURS), (False, SelfCollision.OFF)])
+def test_self_collision_scene_values_become_the_enum(make_scene, value, mode):
+    """The scene keeps true/false/"reference"/"neighbours"; the Model holds the enum, made once."""
+    assert build_model(make_scene(simulation={"self_collision": value})).self_collision is mode
+
+
+def test_self_collision_labels_are_the_names_a_log_records():
+    assert [mode.label for mode in SelfCollision] == ["off", "reference", "neighbours"]
+
+
+@pytest.mark.parametrize("value", ["maybe", 1, None])
+def test_an_unknown_self_collision_value_is_refused(value):
+    with pytest.raises(ValueError, match="self_collision"):
+        SelfCollision.from_scene(value)
+
+
+def test_a_disabled_kind_exerts_no_force(make_scene):
     rng = np.random.default_rng(1)
     base = {"damping": 0.0, "num_width_points": 6, "num_height_points": 6}
     off = build_model(make_scene({**base, "enable_structural": False, "enable_shearing": False,
@@ -192,7 +241,7 @@ def test_a_disabled_kind_exerts_no_force():
     assert not np.allclose(results[1], [0, -fall, 0], atol=1e-7)  # the springs act
 
 
-def test_only_one_kind_enabled_uses_only_its_springs():
+def test_only_one_kind_enabled_uses_only_its_springs(make_scene):
     scene = make_scene({"enable_structural": False, "enable_bending": False}, QUIET)
     model = build_model(scene)
     assert model.enabled_kinds == ("shearing",)
@@ -200,7 +249,7 @@ def test_only_one_kind_enabled_uses_only_its_springs():
     assert set(model.spring_ks[model.spring_kinds != SHEARING]) == {0.0}
 
 
-def test_frames_are_the_state_every_substeps():
+def test_frames_are_the_state_every_substeps(reference_scene):
     model = build_model(reference_scene("pinned2", "simulation.self_collision=false"))
     a = Simulator(model)
     frames = [f.positions.copy() for f in a.frames(3)]
@@ -210,17 +259,20 @@ def test_frames_are_the_state_every_substeps():
     assert np.array_equal(frames[2], b.state.positions)
 
 
-def test_normals_are_unit_and_face_up_on_a_flat_horizontal_cloth():
+def test_normals_face_up_on_a_flat_horizontal_cloth(make_scene):
     model = build_model(make_scene())
     frame = next(Simulator(model).frames(1))
     assert np.allclose(frame.normals, [0, 1, 0])
+
+
+def test_normals_stay_unit_on_a_moving_cloth(reference_scene):
     sim = Simulator(build_model(reference_scene("pinned2")))
     for frame in sim.frames(30):
         pass
     assert np.allclose(np.linalg.norm(frame.normals, axis=1), 1.0)
 
 
-def test_matches_the_cpp_reference_trajectory(reference_dir):
+def test_matches_the_cpp_reference_trajectory(reference_dir, reference_scene):
     expected = np.load(reference_dir / "trajectories" / "pinned2.npy")
     sim = Simulator(build_model(reference_scene("pinned2")))
     got = np.array([f.positions.copy() for f in sim.frames(expected.shape[0])])
@@ -230,7 +282,7 @@ def test_matches_the_cpp_reference_trajectory(reference_dir):
     assert error.max() < 1e-8  # measured 4.4e-10: rounding alone
 
 
-def test_matching_the_reference_is_not_an_accident(reference_dir):
+def test_matching_the_reference_is_not_an_accident(reference_dir, reference_scene):
     """The same comparison with ks 1% off must fail by far: the check has teeth."""
     expected = np.load(reference_dir / "trajectories" / "pinned2.npy")
     sim = Simulator(build_model(reference_scene("pinned2", "cloth.ks=5050")))

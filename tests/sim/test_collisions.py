@@ -3,13 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim import Simulator, build_model
 from sim.kernels.collisions import SURFACE_OFFSET, collide_objects
 from sim.state import State
-from tests.conftest import make_scene, reference_scene
 
 PARTICLES = {"enable_structural": False, "enable_shearing": False, "enable_bending": False,
              "num_width_points": 4, "num_height_points": 4, "damping": 0.0}
@@ -41,9 +40,12 @@ def test_sphere_friction_blends_toward_the_last_position():
     assert np.array_equal(x[0], last)  # friction 1 pins a touching mass to its last position
 
 
-def test_mass_outside_is_untouched_and_pinned_masses_never_move():
+def test_mass_outside_a_sphere_is_untouched():
     x, hit = _collide([[0.0, 0.6, 0.0]], [[0.0, 0.7, 0.0]], spheres=[[0, 0, 0, 0.5, 0.0]])
     assert hit[0] == 0 and np.array_equal(x[0], [0.0, 0.6, 0.0])
+
+
+def test_a_pinned_mass_inside_a_sphere_never_moves():
     x, hit = _collide([[0.0, 0.1, 0.0]], [[0.0, 0.1, 0.0]], spheres=[[0, 0, 0, 0.5, 0.0]], pinned=np.array([True]))
     assert hit[0] == 0 and np.array_equal(x[0], [0.0, 0.1, 0.0])
 
@@ -67,10 +69,11 @@ def test_plane_friction_one_keeps_the_last_position():
     assert np.array_equal(x[0], [0.1, 0.02, 0.3])
 
 
-@settings(max_examples=40, deadline=None)
+# make_scene is a plain function, the same for every example: safe to share across them
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(normal=st.tuples(st.floats(-1, 1), st.floats(0.2, 1), st.floats(-1, 1)),
        offset=st.floats(-0.5, 0.5), friction=st.floats(0, 1), drop=st.floats(0.05, 1.0))
-def test_a_dropped_mass_never_ends_a_substep_below_the_plane(normal, offset, friction, drop):
+def test_a_dropped_mass_never_ends_a_substep_below_the_plane(normal, offset, friction, drop, make_scene):
     n = np.array(normal) / np.linalg.norm(normal)
     point = (offset * n).tolist()
     scene = make_scene(PARTICLES, {"self_collision": False},
@@ -86,7 +89,7 @@ def test_a_dropped_mass_never_ends_a_substep_below_the_plane(normal, offset, fri
     assert np.all((sim.state.positions - point) @ n < drop)  # and it did fall onto it
 
 
-def test_several_planes_and_spheres_all_act():
+def test_several_planes_and_spheres_all_act(make_scene):
     scene = make_scene(PARTICLES, {"self_collision": False},
                        plane=[{"point": [0, 0.5, 0], "normal": [0, 1, 0], "friction": 0.5},
                               {"point": [0, 0.0, 0], "normal": [0, 1, 0], "friction": 0.5}],
@@ -102,17 +105,21 @@ def test_several_planes_and_spheres_all_act():
     assert np.linalg.norm(corner - [0, 1, 0]) >= 0.3 - 1e-9  # the mass under the sphere is pushed out
 
 
-def _settle(name, seconds, *overrides):
-    model = build_model(reference_scene(name, *overrides))
-    sim = Simulator(model)
-    for frame in sim.frames(int(seconds * 90) + 1):
-        pass
-    return model, frame
+@pytest.fixture
+def settle(reference_scene):
+    """settle(name, seconds, *overrides) -> (model, last frame) of a reference scene run for that long."""
+    def run(name, seconds, *overrides):
+        model = build_model(reference_scene(name, *overrides))
+        sim = Simulator(model)
+        for frame in sim.frames(int(seconds * 90) + 1):
+            pass
+        return model, frame
+    return run
 
 
 @pytest.mark.slow
-def test_sphere_scene_drapes_over_the_sphere():
-    model, frame = _settle("sphere", 1.5, "cloth.num_width_points=24", "cloth.num_height_points=24")
+def test_sphere_scene_drapes_over_the_sphere(settle):
+    model, frame = settle("sphere", 1.5, "cloth.num_width_points=24", "cloth.num_height_points=24")
     origin, radius = model.spheres[0, :3], model.spheres[0, 3]
     d = np.linalg.norm(frame.positions - origin, axis=1)
     # the stretch limit acts after the collisions (the reference's order), so a mass can end a hair inside
@@ -123,8 +130,8 @@ def test_sphere_scene_drapes_over_the_sphere():
 
 
 @pytest.mark.slow
-def test_plane_scene_lies_flat_on_the_plane():
-    model, frame = _settle("plane", 1.5, "cloth.num_width_points=24", "cloth.num_height_points=24")
+def test_plane_scene_lies_flat_on_the_plane(settle):
+    model, frame = settle("plane", 1.5, "cloth.num_width_points=24", "cloth.num_height_points=24")
     y = frame.positions[:, 1]
     assert y.min() >= 0 and y.max() < 0.01
     assert frame.stats["kinetic_energy"] < 0.05
@@ -139,32 +146,37 @@ def _non_neighbour_min_distance(model, x, reach=2):
 
 
 @pytest.mark.slow
-def test_self_collision_scene_folds_onto_the_plane_without_passing_through():
+@pytest.mark.parametrize("mode, bound", [("neighbours", 1.0), ("reference", 0.75)])
+def test_self_collision_scene_folds_onto_the_plane_without_passing_through(mode, bound, settle):
     """At 30x30 the cloth folds and settles in 3 s. With "neighbours" (the full 27-box search) no two masses
     that are not grid neighbours end closer than the cloth thickness. The reference's own-box rule misses
     pairs across box edges (measured at 50x50 after 5 s: 0.0080 m apart against 0.0095), so it is held to
     the looser bound of one thickness less a quarter."""
-    for mode, bound in (("neighbours", 1.0), ("reference", 0.75)):
-        model, frame = _settle("selfCollision", 3.0, "cloth.num_width_points=30", "cloth.num_height_points=30",
-                               f'simulation.self_collision="{mode}"')
-        x = frame.positions
-        assert x[:, 1].min() >= 0 and x[:, 1].max() < 0.15  # on the plane, folded into a low pile
-        assert np.ptp(x[:, 0]) < 1.2 and frame.stats["self_contacts"] > 0
-        assert _non_neighbour_min_distance(model, x) > bound * model.thickness, mode
+    model, frame = settle("selfCollision", 3.0, "cloth.num_width_points=30", "cloth.num_height_points=30",
+                          f'simulation.self_collision="{mode}"')
+    x = frame.positions
+    assert x[:, 1].min() >= 0 and x[:, 1].max() < 0.15  # on the plane, folded into a low pile
+    assert np.ptp(x[:, 0]) < 1.2 and frame.stats["self_contacts"] > 0
+    assert _non_neighbour_min_distance(model, x) > bound * model.thickness, mode
 
 
-def test_self_collision_off_costs_nothing_and_changes_the_result():
-    base = ("cloth.num_width_points=16", "cloth.num_height_points=16")
-    on = build_model(reference_scene("selfCollision", *base))
-    off = build_model(reference_scene("selfCollision", *base, "simulation.self_collision=false"))
-    sim_off = Simulator(off)
-    assert sim_off.integrator.corrections.hash is None  # no hash memory, no hash work
+SMALL_FOLD = ("cloth.num_width_points=16", "cloth.num_height_points=16")
+
+
+def test_self_collision_off_costs_nothing(reference_scene):
+    off = build_model(reference_scene("selfCollision", *SMALL_FOLD, "simulation.self_collision=false"))
+    assert Simulator(off).integrator.corrections.hash is None  # no hash memory, no hash work
+
+
+def test_self_collision_off_changes_the_result(reference_scene):
+    on = build_model(reference_scene("selfCollision", *SMALL_FOLD))
+    off = build_model(reference_scene("selfCollision", *SMALL_FOLD, "simulation.self_collision=false"))
     a = [f.positions.copy() for f in Simulator(on).frames(90)][-1]
-    b = [f.positions.copy() for f in sim_off.frames(90)][-1]
+    b = [f.positions.copy() for f in Simulator(off).frames(90)][-1]
     assert not np.allclose(a, b)
 
 
-def test_negative_positions_hash_by_floor():
+def test_negative_positions_hash_by_floor(reference_scene):
     """Moving a crumpled cloth by a whole number of hash boxes, so that it straddles zero, gives the same
     self-collision step: box coordinates use floor, so boxes -1 and 0 stay apart (truncation would merge them)."""
     model = build_model(reference_scene("selfCollision", "cloth.num_width_points=12", "cloth.num_height_points=12",

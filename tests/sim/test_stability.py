@@ -5,25 +5,20 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.cli import main
+from pipeline.cli.main import main
 from schemas.log import open_log
 from schemas.scene import load_scene
 from sim import SimulationDiverged, Simulator, build_model
 from sim.kernels.implicit import hessian_product, spring_forces_and_blocks
 from sim.stability import (choose_substeps, critical_step, largest_stiffness_eigenvalue,
                            min_stable_substeps)
-from tests.conftest import at_step, pinned_grid
 
 
-def small_scene(points=16, ks=5e4, *extra):
-    return pinned_grid(points, ks, *extra)
 
-
-def test_prediction_is_the_largest_eigenvalue_of_the_stiffness():
-    model = build_model(small_scene(5, 3000.0))
+def test_prediction_is_the_largest_eigenvalue_of_the_stiffness(pinned_grid):
+    model = build_model(pinned_grid(5, 3000.0))
     n = model.num_masses
-    active = model.spring_ks > 0
-    springs, rest, ks = model.springs[active], model.rest_lengths[active], model.spring_ks[active]
+    springs, rest, ks = model.active_springs()
     blocks = np.zeros((springs.shape[0], 6))
     spring_forces_and_blocks(model.rest_positions, springs, rest, ks, np.zeros((n, 3)), blocks)
     dense = np.zeros((3 * n, 3 * n))
@@ -39,14 +34,14 @@ def test_prediction_is_the_largest_eigenvalue_of_the_stiffness():
     assert critical_step(model) == pytest.approx(2.0 / math.sqrt(exact), rel=1e-3)
 
 
-def test_critical_step_scales_as_one_over_root_ks():
-    soft, stiff = (critical_step(build_model(small_scene(12, ks))) for ks in (5e3, 5e5))
+def test_critical_step_scales_as_one_over_root_ks(pinned_grid):
+    soft, stiff = (critical_step(build_model(pinned_grid(12, ks))) for ks in (5e3, 5e5))
     assert soft / stiff == pytest.approx(10.0, rel=1e-3)
 
 
 @pytest.mark.parametrize("fraction, diverges", [(0.8, False), (1.5, True)])
-def test_verlet_fails_where_predicted(fraction, diverges):
-    scene = small_scene(16, 5e4, "cloth.damping=0")
+def test_verlet_fails_where_predicted(fraction, diverges, at_step, pinned_grid):
+    scene = pinned_grid(16, 5e4, "cloth.damping=0")
     limit = critical_step(build_model(scene))
     simulator = Simulator(build_model(at_step(scene, fraction * limit)), "verlet", stretch_limit=False)
     if diverges:
@@ -60,10 +55,14 @@ def test_verlet_fails_where_predicted(fraction, diverges):
         assert max(strains) < 0.5
 
 
-def test_min_stable_substeps():
-    model = build_model(small_scene(16, 5e4))
+def test_min_stable_substeps_of_verlet_keep_under_the_critical_step(pinned_grid):
+    model = build_model(pinned_grid(16, 5e4))
     n = min_stable_substeps(model, "verlet")
     assert 1.0 / model.frames_per_sec / n <= 0.9 * critical_step(model) < 1.0 / model.frames_per_sec / (n - 1)
+
+
+def test_min_stable_substeps_of_the_unconditionally_stable_is_one(pinned_grid):
+    model = build_model(pinned_grid(16, 5e4))
     assert min_stable_substeps(model, "implicit") == min_stable_substeps(model, "xpbd") == 1
 
 
@@ -86,8 +85,8 @@ def test_divergence_through_the_cli_keeps_the_good_frames(tmp_path, capsys):
         assert all(np.isfinite(v) for v in stats.values() if isinstance(v, float))
 
 
-def test_auto_picks_the_fewest_stable_and_accurate_substeps():
-    scene = small_scene(10, 5e4)
+def test_auto_picks_the_fewest_stable_and_accurate_substeps(pinned_grid):
+    scene = pinned_grid(10, 5e4)
     tolerance = 0.002
     choice = choose_substeps(scene, "verlet", tolerance, horizon=0.2, stretch_limit=False)
     floor = min_stable_substeps(build_model(scene), "verlet")
@@ -96,9 +95,16 @@ def test_auto_picks_the_fewest_stable_and_accurate_substeps():
     assert choice.tried[-1] == (choice.substeps, choice.error_estimate)
     assert all(error is None or error > tolerance for _, error in choice.tried[:-1])
     assert "critical step" in choice.reason and f"{choice.substeps} substeps" in choice.reason
+
+
+def test_auto_with_a_loose_tolerance_keeps_only_the_stability_bound(pinned_grid):
+    scene = pinned_grid(10, 5e4)
     looser = choose_substeps(scene, "verlet", 0.5, horizon=0.2, stretch_limit=False)
-    assert looser.substeps == floor  # a loose tolerance leaves only the stability bound
-    implicit = choose_substeps(scene, "implicit", 0.5, horizon=0.2, stretch_limit=False)
+    assert looser.substeps == min_stable_substeps(build_model(scene), "verlet")
+
+
+def test_auto_for_implicit_has_no_step_limit(pinned_grid):
+    implicit = choose_substeps(pinned_grid(10, 5e4), "implicit", 0.5, horizon=0.2, stretch_limit=False)
     assert implicit.substeps == 1 and "no step limit" in implicit.reason
 
 
@@ -116,14 +122,25 @@ def test_auto_through_the_cli(tmp_path, capsys):
     assert "chosen by auto" in captured.out
 
 
-def test_damping_targets_one_continuous_rate():
+def test_damping_at_the_scenes_own_step_is_the_reference_percent():
     scene, _ = load_scene("pinned2")
-    own = build_model(scene)
-    assert own.damping == scene["cloth"]["damping"] / 100.0  # exactly the reference's
-    for substeps in (1, 7, 60, 200):
-        model = build_model(scene, substeps)
-        assert model.damping / model.dt == pytest.approx(own.damping / own.dt, rel=1e-12)
+    assert build_model(scene).damping == scene["cloth"]["damping"] / 100.0  # exactly the reference's
+
+
+@pytest.mark.parametrize("substeps", [1, 7, 60, 200])
+def test_damping_targets_one_continuous_rate(substeps):
+    scene, _ = load_scene("pinned2")
+    own, model = build_model(scene), build_model(scene, substeps)
+    assert model.damping / model.dt == pytest.approx(own.damping / own.dt, rel=1e-12)
+
+
+def test_auto_substeps_must_be_chosen_before_the_model_is_built():
     auto, _ = load_scene("pinned2", ["simulation.simulation_steps=auto"])
     with pytest.raises(ValueError, match="auto"):
         build_model(auto)
-    assert build_model(auto, 30).damping == own.damping  # "auto" counts the percent at the reference's 30
+
+
+def test_auto_counts_the_damping_percent_at_the_references_30_substeps():
+    scene, _ = load_scene("pinned2")
+    auto, _ = load_scene("pinned2", ["simulation.simulation_steps=auto"])
+    assert build_model(auto, 30).damping == build_model(scene).damping

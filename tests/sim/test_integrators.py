@@ -8,11 +8,6 @@ from sim.simulator import escape_radius
 from sim.energy import total_energy
 from sim.integrators import INTEGRATORS, make_integrator
 from sim.stability import critical_step
-from tests.conftest import at_step, pinned_grid
-
-
-def small_scene(points=10, ks=5e3, *extra):
-    return pinned_grid(points, ks, *extra)
 
 
 def final_positions(scene, integrator, substeps, frames, **options):
@@ -24,13 +19,16 @@ def final_positions(scene, integrator, substeps, frames, **options):
 
 def test_registry():
     assert set(INTEGRATORS) == {"verlet", "xpbd", "implicit"}
+
+
+def test_an_unknown_integrator_is_refused(pinned_grid):
     with pytest.raises(ValueError, match="unknown integrator"):
-        make_integrator("rk4", build_model(small_scene(4)))
+        make_integrator("rk4", build_model(pinned_grid(4, 5e3)))
 
 
 @pytest.mark.parametrize("integrator", ["xpbd", "implicit"])
-def test_converges_to_the_verlet_motion(integrator):
-    scene = small_scene(8, 5e3)
+def test_converges_to_the_verlet_motion(integrator, pinned_grid):
+    scene = pinned_grid(8, 5e3)
     reference = final_positions(scene, "verlet", 120, 28).state.positions
     coarse = final_positions(scene, integrator, 30, 28).state.positions
     fine = final_positions(scene, integrator, 120, 28).state.positions
@@ -41,8 +39,8 @@ def test_converges_to_the_verlet_motion(integrator):
 
 
 @pytest.mark.parametrize("integrator", ["xpbd", "implicit"])
-def test_bounded_at_100x_the_explicit_critical_step(integrator):
-    scene = small_scene(12, 5e5)
+def test_bounded_at_100x_the_explicit_critical_step(integrator, at_step, pinned_grid):
+    scene = pinned_grid(12, 5e5)
     dt = 100.0 * critical_step(build_model(scene))
     model = build_model(at_step(scene, dt))
     simulator = Simulator(model, integrator, stretch_limit=False)
@@ -60,8 +58,8 @@ def test_bounded_at_100x_the_explicit_critical_step(integrator):
             pass
 
 
-def test_implicit_loses_energy_as_the_step_grows():
-    scene = small_scene(10, 5e3, "cloth.damping=0")
+def test_implicit_loses_energy_as_the_step_grows(pinned_grid):
+    scene = pinned_grid(10, 5e3, "cloth.damping=0")
     losses = []
     for substeps in (1, 4, 16):
         simulator = final_positions(scene, "implicit", substeps, 46)  # 0.5 s
@@ -74,8 +72,8 @@ def test_implicit_loses_energy_as_the_step_grows():
     assert abs(start - total_energy(verlet.model, verlet.state)) < 0.25 * losses[2]  # the loss is the method's
 
 
-def test_xpbd_with_few_substeps_is_softer():
-    scene = small_scene(10, 5e4)
+def test_xpbd_with_few_substeps_is_softer(pinned_grid):
+    scene = pinned_grid(10, 5e4)
     strains = []
     for substeps in (2, 8, 32):
         simulator = final_positions(scene, "xpbd", substeps, 46)
@@ -96,8 +94,8 @@ def largest_strain(simulator):
 
 
 @pytest.mark.parametrize("integrator", ["xpbd", "implicit"])
-def test_pinned_stay_and_the_stretch_limit_acts(integrator):
-    scene = small_scene(8, 5e3)
+def test_pinned_stay_and_the_stretch_limit_acts(integrator, pinned_grid):
+    scene = pinned_grid(8, 5e3)
     model = build_model(scene, 5)
     limited = Simulator(model, integrator)  # the stretch limit on, as clothsim simulate runs it
     free = Simulator(model, integrator, stretch_limit=False)
@@ -109,8 +107,8 @@ def test_pinned_stay_and_the_stretch_limit_acts(integrator):
     assert largest_strain(limited) < 0.12 < largest_strain(free)
 
 
-def test_xpbd_more_sweeps_are_stiffer():
-    scene = small_scene(10, 5e4)
+def test_xpbd_more_sweeps_are_stiffer(pinned_grid):
+    scene = pinned_grid(10, 5e4)
     one = largest_strain(final_positions(scene, "xpbd", 1, 46, iterations=1))
     many = largest_strain(final_positions(scene, "xpbd", 1, 46, iterations=20))
     assert one > 2 * many
