@@ -5,6 +5,8 @@ Reads the log through schemas.log and hands arrays to render/; the solver never 
 from __future__ import annotations
 
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -42,6 +44,27 @@ class RenderReport:
     wall: float = 0.0
     msaa: int = 0
     written: list = field(default_factory=list)  # what was written, for the summary line
+
+
+class _Encoder:
+    """PNG and video encoding on one thread beside the renderer, in order, at most `ahead` images behind: zlib
+    and the pipe to ffmpeg release the GIL, so the next frame draws meanwhile. An encoding error is raised at
+    the next submit or at finish."""
+
+    def __init__(self, ahead: int = 8):
+        self._pool, self._pending, self._ahead = ThreadPoolExecutor(1, "clothsim-encoder"), deque(), ahead
+
+    def submit(self, fn, *args) -> None:
+        self._pending.append(self._pool.submit(fn, *args))
+        while len(self._pending) > self._ahead:
+            self._pending.popleft().result()
+
+    def finish(self) -> None:
+        try:
+            while self._pending:
+                self._pending.popleft().result()
+        finally:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _read_frame(log, index: int):
@@ -127,6 +150,7 @@ def render_log(log, settings: RenderSettings, outputs: RenderOutputs, quiet: boo
     for p in outputs.videos.values():
         p.parent.mkdir(parents=True, exist_ok=True)
     report, tiles, made = RenderReport(msaa=settings.msaa if settings.msaa > 1 else 0), [], set()
+    encoder = _Encoder()
     started = time.perf_counter()
     try:
         with progress(total=len(settings.frames) * len(settings.shaders), desc=f"render {log.path.stem}",
@@ -137,9 +161,10 @@ def render_log(log, settings: RenderSettings, outputs: RenderOutputs, quiet: boo
                         if item.shader not in made:  # made at the first image: a bad option leaves no folder
                             _make_dir(outputs.frame_dirs[item.shader])
                             made.add(item.shader)
-                        save_png(item.image, outputs.frame_dirs[item.shader] / f"frame_{item.index:05d}.png")
+                        encoder.submit(save_png, item.image,
+                                       outputs.frame_dirs[item.shader] / f"frame_{item.index:05d}.png")
                     if item.shader in videos:
-                        videos[item.shader].append(item.image)
+                        encoder.submit(videos[item.shader].append, item.image)
                     if item.index in outputs.sheet_picks:
                         tiles.append(item)
                     if item.shader == settings.shaders[-1]:
@@ -147,7 +172,9 @@ def render_log(log, settings: RenderSettings, outputs: RenderOutputs, quiet: boo
                     bar.update(1)
             except FramesUnreadable as exc:
                 report.unreadable = exc
+            encoder.finish()
     finally:
+        encoder.finish()
         for video in videos.values():
             video.close()
     report.wall = time.perf_counter() - started
