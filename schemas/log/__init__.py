@@ -11,6 +11,7 @@ chunks: the "recovered" path.
 
   format.py    the contract: topics, schema version, run record, frame clock, LogError, array encoders
   writer.py    LogWriter
+  background.py  BackgroundLogWriter: the same writer on a thread of its own, beside the solver
   reader.py    LogReader, Topology, LogFrame, open_log
   chunks.py    one chunk read with its CRC checked (reader and recovery share it)
   recovery.py  scanning a log that has no summary
@@ -18,12 +19,13 @@ chunks: the "recovered" path.
 
 Callers import from here (`from schemas.log import open_log`), not from the modules.
 """
+from schemas.log.background import BackgroundLogWriter
 from schemas.log.files import atomic_exclusive_open
 from schemas.log.format import (MAGIC, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
                                 TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogError, frame_time_ns)
 from schemas.log.reader import LogFrame, LogReader, Topology, open_log
 from schemas.log.writer import LogWriter
 
-__all__ = ["MAGIC", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS", "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE",
+__all__ = ["BackgroundLogWriter", "MAGIC", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS", "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE",
            "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogError", "LogFrame", "LogReader", "LogWriter", "Topology",
            "atomic_exclusive_open", "frame_time_ns", "open_log"]
