@@ -1,76 +1,64 @@
-"""What happens after the integrator moves the masses, in the reference's order:
-self-collision, object collisions, then the stretch limit. Shared by every integrator.
+"""What happens after the integrator moves the masses, in the reference's order: self-collision, object
+collisions, then the stretch limit (sim.kernels.substeps.apply_corrections holds the order). Shared by every
+integrator.
 
 Each part runs only if the model has it: no colliders, no self-collision or no limit cost nothing.
-All scratch memory is allocated here, once: a substep allocates nothing.
+The kernels' arguments and all scratch memory are built here, once: a substep allocates nothing.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from sim.kernels.collisions import collide_objects
+from sim.kernels.collisions import Colliders
 from sim.kernels.constraint import MAX_STRETCH, stretch_pass, stretch_tables
-from sim.kernels.self_collision import build_hash, screen_worthwhile, self_collide, table_size
+from sim.kernels.self_collision import SelfCollisionArgs, hash_tables, self_collide
 from sim.kernels.springs import DIRECTIONS
+from sim.kernels.substeps import (CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS,  # noqa: F401 (re-exported)
+                                  CorrectionArgs, correct)
 from sim.modes import SelfCollision
-
-# Per-frame counters, summed over substeps.
-CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS = 0, 1, 2
-
-
-class SelfCollisionTables:
-    """The hash's preallocated tables (see sim.kernels.self_collision)."""
-
-    def __init__(self, n: int):
-        table = table_size(n)
-        self.cells = np.zeros((n, 3), dtype=np.int64)
-        self.keys = np.zeros(n, dtype=np.int64)
-        self.bucket_of = np.zeros(n, dtype=np.int64)
-        self.bucket_start = np.zeros(table + 1, dtype=np.int64)
-        self.bucket_items = np.zeros(n, dtype=np.int64)
-        self.local = np.zeros((3, n))  # the own-box pass: positions, keys, candidate flags in bucket order
-        self.local_keys = np.zeros(n, dtype=np.int64)
-        self.local_hits = np.zeros(n, dtype=np.int64)
-        self.runs = np.zeros(n + 1, dtype=np.int64)  # the non-empty buckets, and their cumulative pair work
-        self.work = np.zeros(n + 1, dtype=np.int64)
-        self.flagged = np.zeros(n, dtype=np.uint8)
-        self.dirty = np.zeros(table, dtype=np.uint8)
-        self.last_moved = 0  # masses the last substep's pass moved: whether to screen the next one
 
 
 class Corrections:
     def __init__(self, model, stretch_limit: bool = True):
         self.model = model
         self.stretch_limit = stretch_limit
-        n = model.num_masses
-        self.counters = np.zeros(3, dtype=np.int64)
-        self.has_objects = model.planes.shape[0] + model.spheres.shape[0] > 0
-        self._contacts = np.zeros(n, dtype=np.uint8)
-        self.hash = SelfCollisionTables(n) if model.self_collision is not SelfCollision.OFF else None
+        on = model.self_collision is not SelfCollision.OFF
+        self.hash = hash_tables(model.num_masses) if on else None  # off: no hash memory
         self.stretch = stretch_tables(model.springs, model.rest_lengths, model.pinned, model.num_width_points,
                                       DIRECTIONS, MAX_STRETCH)
-        self.last_corrected = 0  # springs the last substep's pass corrected
+        self.args = CorrectionArgs(
+            pinned=model.pinned,
+            self_collision=SelfCollisionArgs(
+                on=on, neighbours=model.self_collision is SelfCollision.NEIGHBOURS, box=model.hash_box,
+                thickness=float(model.thickness), substeps=float(model.substeps),
+                tables=self.hash if on else hash_tables(1)),  # a placeholder of the same types: one compilation
+            colliders=Colliders(has_objects=model.planes.shape[0] + model.spheres.shape[0] > 0, planes=model.planes,
+                                spheres=model.spheres, contacts=np.zeros(model.num_masses, dtype=np.uint8)),
+            stretch_limit=bool(stretch_limit), stretch=self.stretch,
+            last_corrected=np.zeros(1, dtype=np.int64), counters=np.zeros(3, dtype=np.int64))
+        self.counters = self.args.counters
+
+    @property
+    def has_objects(self) -> bool:
+        return self.args.colliders.has_objects
+
+    @property
+    def last_corrected(self) -> int:
+        """Springs the last substep's stretch pass corrected."""
+        return int(self.args.last_corrected[0])
 
     def self_collide(self, x) -> int:
-        m, h = self.model, self.hash
-        build_hash(x, m.hash_box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
-        h.last_moved = self_collide(x, m.pinned, m.thickness, float(m.substeps),
-                                    m.self_collision is SelfCollision.NEIGHBOURS,
-                                    h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged,
-                                    h.dirty, h.local, h.local_keys, h.local_hits, h.runs, h.work,
-                                    screen_worthwhile(x.shape[0], h.last_moved))
-        return h.last_moved
+        """One self-collision pass over x (nothing when the model has none). Returns the masses moved."""
+        if self.hash is None:
+            return 0
+        return self_collide(x, self.model.pinned, self.args.self_collision)
 
     def limit_stretch(self, x) -> int:
-        self.last_corrected = stretch_pass(x, self.model.pinned, self.stretch)
-        return self.last_corrected
+        """One stretch-limit pass over x. Returns the springs corrected."""
+        corrected = stretch_pass(x, self.model.pinned, self.stretch)
+        self.args.last_corrected[0] = corrected
+        return corrected
 
     def apply(self, state) -> None:
-        m, x = self.model, state.positions
-        if self.hash is not None:
-            self.counters[SELF_CONTACTS] += self.self_collide(x)
-        if self.has_objects:
-            collide_objects(x, state.last_positions, m.pinned, m.planes, m.spheres, self._contacts)
-            self.counters[OBJECT_CONTACTS] += int(self._contacts.sum())
-        if self.stretch_limit:
-            self.counters[CONSTRAINT_CORRECTIONS] += self.limit_stretch(x)
+        """Every correction the model has, in order, on a state the integrator just moved."""
+        correct(state.positions, state.last_positions, self.args)

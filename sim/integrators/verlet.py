@@ -4,11 +4,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from sim.corrections import Corrections, SelfCollisionTables
-from sim.kernels.springs import forces_verlet_parallel, forces_verlet_serial, padded_rest
-from sim.kernels.springs import scratch as springs_scratch
+from sim.corrections import Corrections
+from sim.kernels.springs import forces_verlet_parallel, forces_verlet_serial, padded_rest, spring_args
 from sim.kernels.substeps import verlet_substeps, verlet_substeps_parallel
-from sim.modes import SelfCollision
 
 # Below this many masses one thread wins: a parallel launch costs a microsecond or two, twice a substep, and on
 # a shared machine the second core may be busy, which stalls every launch until the scheduler frees it.
@@ -33,46 +31,29 @@ class VerletIntegrator:
         if chunks is None:
             chunks = max(1, min(nh // 8, numba.get_num_threads())) if self.parallel else 1
         self.chunks = int(chunks)
-        self._planes, self._springs, self._forces = springs_scratch(nw, nh, self.chunks)  # margins stay 0
-        self._rest = padded_rest(model.direction_rest, model.direction_ks)
-        self._ks = np.ascontiguousarray(model.direction_ks, dtype=np.float64)
-        self._external = model.mass * model.gravity  # gravity is the only external force
+        self.springs = spring_args(pinned=model.pinned, rest=padded_rest(model.direction_rest, model.direction_ks),
+                                   ks=model.direction_ks, external=model.mass * model.gravity,  # gravity only
+                                   mass=model.mass, keep=1.0 - model.damping, dt=model.dt,
+                                   nw=nw, nh=nh, chunks=self.chunks)
         self._kernel = forces_verlet_parallel if self.parallel else forces_verlet_serial
-        self._no_hash = SelfCollisionTables(1)
+        self._substeps = verlet_substeps_parallel if self.parallel else verlet_substeps
 
     @property
     def counters(self) -> np.ndarray:
         return self.corrections.counters
 
     def step(self, state_in, state_out, dt: float) -> None:
-        """One substep: forces, Verlet into state_out, then self-collision, objects, stretch limit."""
-        m = self.model
-        self._kernel(state_in.positions, state_in.last_positions, m.pinned, self._planes, self._rest, self._ks,
-                     self._external, m.mass, 1.0 - m.damping, dt, self._springs, self._forces, state_out.positions,
+        """One substep: forces, Verlet into state_out, then the corrections (self-collision, objects, stretch
+        limit)."""
+        self.springs.dt[0] = dt
+        self._kernel(state_in.positions, state_in.last_positions, self.springs, state_out.positions,
                      state_out.last_positions)
         self.corrections.apply(state_out)
 
     def advance(self, state, scratch, dt: float, count: int) -> bool:
         """`count` substeps, bit-identical to `count` calls of step, in one compiled call, ping-ponging
         between state and scratch. Returns True when the result is in scratch."""
-        m, c = self.model, self.corrections
-        h = c.hash
-        if h is None:  # typed placeholders: the kernel is skipped
-            h = self._no_hash
-        last_moved = np.array([h.last_moved], dtype=np.int64)
-        last_corrected = np.array([c.last_corrected], dtype=np.int64)
-        kernel = verlet_substeps_parallel if self.parallel else verlet_substeps
-        in_scratch = kernel(
-            count, self.chunks, state.positions, state.last_positions, scratch.positions, scratch.last_positions,
-            (m.pinned, self._planes, self._rest, self._ks, self._external, m.mass, 1.0 - m.damping, dt,
-             self._springs, self._forces),
-            (c.hash is not None, m.self_collision is SelfCollision.NEIGHBOURS, m.hash_box, m.thickness,
-             float(m.substeps), last_moved),
-            (h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
-             h.local_keys, h.local_hits, h.runs, h.work),
-            (c.has_objects, m.planes, m.spheres, c._contacts),
-            (c.stretch_limit, c.stretch, last_corrected),
-            c.counters)
-        h.last_moved = int(last_moved[0])
-        c.last_corrected = int(last_corrected[0])
-        return in_scratch
+        self.springs.dt[0] = dt
+        return self._substeps(count=count, chunks=self.chunks, x=state.positions, x_last=state.last_positions,
+                              y=scratch.positions, y_last=scratch.last_positions, springs=self.springs,
+                              corrections=self.corrections.args)

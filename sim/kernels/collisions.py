@@ -1,9 +1,19 @@
 """Sphere and plane collisions of the reference, per mass and independent. One thread: a few flops per mass,
 cheaper than a parallel launch at the reference sizes, and callable from a fused substep loop."""
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 SURFACE_OFFSET = 1e-4  # a plane pushes a crossing mass this far back to the side it came from
+
+
+class Colliders(NamedTuple):
+    """The scene's objects, built once by sim.corrections.Corrections."""
+    has_objects: bool  # False: the pass is skipped
+    planes: np.ndarray  # (P, 7): point xyz, unit normal xyz, friction
+    spheres: np.ndarray  # (K, 5): origin xyz, radius, friction
+    contacts: np.ndarray  # (N,) uint8 scratch: 1 where the last pass moved a mass
 
 
 @njit(cache=True, fastmath=False)
@@ -48,3 +58,14 @@ def collide_objects(x, x_last, pinned, planes, spheres, contacts):
             x[i, 1] = x_last[i, 1] + keep * (ty - x_last[i, 1])
             x[i, 2] = x_last[i, 2] + keep * (tz - x_last[i, 2])
             contacts[i] = 1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def collide(x, x_last, pinned, colliders):
+    """collide_objects over Colliders. Returns the number of masses moved."""
+    contacts = colliders.contacts
+    collide_objects(x, x_last, pinned, colliders.planes, colliders.spheres, contacts)
+    touched = 0
+    for i in range(contacts.shape[0]):
+        touched += contacts[i]
+    return touched

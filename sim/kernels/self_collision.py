@@ -20,8 +20,10 @@ a candidate of as dirty, so every later mass that could see it is evaluated in f
 (a folded cloth) the screen finds most of them and only costs: the caller then turns it off (see
 screen_worthwhile).
 """
+from typing import NamedTuple
+
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 KEY_BITS = 21  # per box coordinate: keys are exact for clouds under 2**21 boxes (~100 km) across
 KEY_MASK = (1 << KEY_BITS) - 1
@@ -41,7 +43,8 @@ def _key(ix, iy, iz):
     return ((ix & KEY_MASK) << (2 * KEY_BITS)) | ((iy & KEY_MASK) << KEY_BITS) | (iz & KEY_MASK)
 
 
-def screen_worthwhile(n: int, last_moved: int) -> bool:
+@njit(cache=True, error_model="numpy", inline="always")
+def screen_worthwhile(n, last_moved):
     """("neighbours" only) Screen when the last substep moved under 1 in 32 masses."""
     return 32 * last_moved < n
 
@@ -49,6 +52,45 @@ def screen_worthwhile(n: int, last_moved: int) -> bool:
 def table_size(n: int) -> int:
     """Buckets for n masses: a power of two >= n (a box holds several masses, so buckets stay short)."""
     return 1 << max(4, int(n - 1).bit_length())
+
+
+class HashTables(NamedTuple):
+    """The hash's preallocated tables and scratch, for n masses and a table of B buckets."""
+    cells: np.ndarray  # (n, 3) int64: each mass's box
+    keys: np.ndarray  # (n,) int64: the box packed into one key
+    bucket_of: np.ndarray  # (n,) int64
+    bucket_start: np.ndarray  # (B + 1,) int64
+    bucket_items: np.ndarray  # (n,) int64: masses by bucket, index order within one
+    local: np.ndarray  # (3, n) the own-box pass: positions, keys and candidate flags in bucket order
+    local_keys: np.ndarray  # (n,) int64
+    local_hits: np.ndarray  # (n,) int64
+    runs: np.ndarray  # (n + 1,) int64: the non-empty buckets, and their cumulative pair work
+    work: np.ndarray  # (n + 1,) int64
+    flagged: np.ndarray  # (n,) uint8: the "neighbours" screen
+    dirty: np.ndarray  # (B,) uint8
+    last_moved: np.ndarray  # (1,) int64: masses the last pass moved, whether the next one screens
+
+
+def hash_tables(n: int, buckets: int | None = None) -> HashTables:
+    """Tables for n masses; `buckets` (default table_size(n), a power of two) only for tests of shared buckets."""
+    table = table_size(n) if buckets is None else buckets
+    return HashTables(cells=np.zeros((n, 3), dtype=np.int64), keys=np.zeros(n, dtype=np.int64),
+                      bucket_of=np.zeros(n, dtype=np.int64), bucket_start=np.zeros(table + 1, dtype=np.int64),
+                      bucket_items=np.zeros(n, dtype=np.int64), local=np.zeros((3, n)),
+                      local_keys=np.zeros(n, dtype=np.int64), local_hits=np.zeros(n, dtype=np.int64),
+                      runs=np.zeros(n + 1, dtype=np.int64), work=np.zeros(n + 1, dtype=np.int64),
+                      flagged=np.zeros(n, dtype=np.uint8), dirty=np.zeros(table, dtype=np.uint8),
+                      last_moved=np.zeros(1, dtype=np.int64))
+
+
+class SelfCollisionArgs(NamedTuple):
+    """What a self-collision pass reads, built once by sim.corrections.Corrections."""
+    on: bool  # False: the pass is skipped (tables is then a 1-mass placeholder that keeps the kernels' types)
+    neighbours: bool  # SelfCollision.NEIGHBOURS: the 27 boxes around; else the reference's own box
+    box: np.ndarray  # (3,) the hash's box size
+    thickness: float  # masses closer than 2 * thickness push apart
+    substeps: float  # a push is divided by the substep count, as in the reference
+    tables: HashTables
 
 
 @njit(cache=True, error_model="numpy")
@@ -270,16 +312,34 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
     return moved
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def self_collision_pass(x, pinned, args, chunks):
+    """One pass: build the hash from x, then move each mass by the average of the corrections that would put
+    it 2*thickness from every closer mass in its box (with neighbours, the 27 boxes around), divided by the
+    substep count. The own-box pass runs in `chunks` shares of the buckets: inlined into a parallel function
+    they run on numba's threads, with the same result. The one definition of the pass (self_collide and the
+    substep loops inline it). Returns the number of masses moved."""
+    h = args.tables
+    cells, keys, bucket_of, bucket_start, bucket_items = h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items
+    local, local_keys, local_hits, runs, work = h.local, h.local_keys, h.local_hits, h.runs, h.work
+    min_dist, substeps = 2.0 * args.thickness, args.substeps
+    build_hash(x, args.box, cells, keys, bucket_of, bucket_start, bucket_items)
+    if args.neighbours:
+        moved = neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items,
+                               h.flagged, h.dirty, screen_worthwhile(x.shape[0], h.last_moved[0]))
+    else:
+        run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs, work)
+        moved = 0
+        for part in prange(chunks):  # buckets share no mass: the shares are independent
+            moved += own_box_runs(x=x, pinned=pinned, min_dist=min_dist, substeps=substeps, keys=keys,
+                                  bucket_items=bucket_items, runs=runs, r0=split_runs(work, run_count, part, chunks),
+                                  r1=split_runs(work, run_count, part + 1, chunks), local=local,
+                                  local_keys=local_keys, local_hits=local_hits)
+    h.last_moved[0] = moved
+    return moved
+
+
 @njit(cache=True, error_model="numpy")
-def self_collide(x, pinned, thickness, substeps, neighbours, cells, keys, bucket_of, bucket_start, bucket_items,
-                 flagged, dirty, local, local_keys, local_hits, runs, work, screen):
-    """One self-collision pass over a hash built from x: each mass moves by the average of the corrections
-    that would put it 2*thickness from every closer mass in its box (with neighbours, the 27 boxes around),
-    divided by the substep count. Returns the number of masses moved."""
-    min_dist = 2.0 * thickness
-    if neighbours:
-        return neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items,
-                              flagged, dirty, screen)
-    run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs, work)
-    return own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, 0, run_count, local, local_keys,
-                        local_hits)
+def self_collide(x, pinned, args):
+    """self_collision_pass on one thread, for a SelfCollisionArgs whose tables fit x."""
+    return self_collision_pass(x, pinned, args, 1)

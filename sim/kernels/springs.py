@@ -9,6 +9,8 @@ buffer of three rows; once the owners two rows on are done, a row's total forces
 solver's fixed order, see sum_row) and its Verlet step taken. Blocks of rows are
 independent given the planes, so they run on one thread or several with the same result.
 """
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -130,37 +132,72 @@ def spring_forces(x, p, rest, ks, external, springs_buf, out):
         sum_row(springs_buf[j % 3], springs_buf[(j + 1) % 3], springs_buf[(j + 2) % 3], external, nw, out[j])
 
 
+class SpringArgs(NamedTuple):
+    """What the forces and the Verlet step read, built once by VerletIntegrator."""
+    pinned: np.ndarray  # (N,) bool
+    planes: np.ndarray  # (3, nh + 4, nw + 4) scratch: the positions as padded coordinate planes
+    rest: np.ndarray  # (6, nh + 4, nw + 4) padded_rest
+    ks: np.ndarray  # (6,) stiffness per direction
+    external: np.ndarray  # (3,) the force on every mass besides the springs (gravity)
+    mass: float
+    keep: float  # 1 - damping
+    dt: np.ndarray  # (1,) the substep's length: a call's argument, so written by each call, not rebuilt
+    springs_buf: np.ndarray  # (chunks, 3, 6, 3, nw + 4) scratch: each block's rolling buffer of owner rows
+    acc: np.ndarray  # (chunks, 3, nw) scratch: each block's row of total forces
+
+
+def spring_args(pinned, rest, ks, external, mass: float, keep: float, dt: float, nw: int, nh: int,
+                chunks: int) -> SpringArgs:
+    """SpringArgs with scratch for `chunks` blocks of rows (margins stay 0)."""
+    planes, springs_buf, acc = scratch(nw, nh, chunks)
+    return SpringArgs(pinned=pinned, planes=planes, rest=rest, ks=np.ascontiguousarray(ks, dtype=np.float64),
+                      external=external, mass=float(mass), keep=float(keep), dt=np.array([dt], dtype=np.float64),
+                      springs_buf=springs_buf, acc=acc)
+
+
 def scratch(nw: int, nh: int, chunks: int):
-    """(planes, springs_buf, acc) for the drivers below, with chunks row blocks (1 for the serial one)."""
+    """(planes, springs_buf, acc) with chunks row blocks (spring_forces takes one)."""
     return (np.zeros((3, nh + 2 * PAD, nw + 2 * PAD)), np.zeros((chunks, 3, DIRECTIONS.shape[0], 3, nw + 2 * PAD)),
             np.zeros((chunks, 3, nw)))
 
 
-@njit(cache=True, error_model="numpy")
-def forces_verlet_serial(x, x_last, pinned, p, rest, ks, external, mass, keep, dt, springs_buf, acc, x_out,
-                         x_last_out):
-    """Forces and Verlet of the whole grid on one thread (small grids: no launch cost, no waiting on a
-    second core another process may hold). p, springs_buf, acc: scratch from scratch(nw, nh, 1)."""
-    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
-    for j in range(nh):
-        to_planes_row(x, nw, j, p)
-    forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, 0, nh, springs_buf[0], acc[0],
-                       x_out, x_last_out)
-
-
-@njit(parallel=True, cache=True, error_model="numpy")
-def forces_verlet_parallel(x, x_last, pinned, p, rest, ks, external, mass, keep, dt, springs_buf, acc, x_out,
-                           x_last_out):
-    """The same over blocks of rows, one per thread (each recomputes the two owner rows below its block),
-    in two launches: every row's planes exist before any force. The same result as the serial one."""
-    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
-    for j in prange(nh):
-        to_planes_row(x, nw, np.int64(j), p)
-    chunks = springs_buf.shape[0]
+@njit(cache=True, error_model="numpy", inline="always")
+def forces_verlet_blocks(x_last, args, chunks, x_out, x_last_out):
+    """Forces and Verlet of every row in `chunks` blocks, from planes that hold every row: the one definition
+    of that part of a substep (the drivers below and the fused loop, sim.kernels.substeps, inline it). Each
+    block recomputes the two owner rows below it, so blocks are independent: inlined into a parallel function
+    they run on numba's threads, with the same result."""
+    pinned, p, rest, ks, external = args.pinned, args.planes, args.rest, args.ks, args.external
+    mass, keep, dt = args.mass, args.keep, args.dt[0]
+    springs_buf, acc = args.springs_buf, args.acc
+    nh = p.shape[1] - 2 * PAD
     for b in prange(chunks):
         block = np.int64(b)
         j0 = block * nh // chunks
         j1 = (block + 1) * nh // chunks
         if j1 > j0:
-            forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, j0, j1, springs_buf[block],
-                               acc[block], x_out, x_last_out)
+            forces_verlet_rows(x_last=x_last, pinned=pinned, p=p, rest=rest, ks=ks, external=external, mass=mass,
+                               keep=keep, dt=dt, j0=j0, j1=j1, springs_buf=springs_buf[block], acc=acc[block],
+                               x_out=x_out, x_last_out=x_last_out)
+
+
+@njit(cache=True, error_model="numpy")
+def forces_verlet_serial(x, x_last, args, x_out, x_last_out):
+    """Forces and Verlet of the whole grid on one thread, in one block (small grids: no launch cost, no
+    waiting on a second core another process may hold)."""
+    p = args.planes
+    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
+    for j in range(nh):
+        to_planes_row(x, nw, j, p)
+    forces_verlet_blocks(x_last, args, 1, x_out, x_last_out)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def forces_verlet_parallel(x, x_last, args, x_out, x_last_out):
+    """The same over blocks of rows, one per thread, in two launches: every row's planes exist before any
+    force. The same result as the serial one."""
+    p = args.planes
+    nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
+    for j in prange(nh):
+        to_planes_row(x, nw, np.int64(j), p)
+    forces_verlet_blocks(x_last, args, args.springs_buf.shape[0], x_out, x_last_out)

@@ -1,39 +1,69 @@
-"""A run of Verlet substeps in one compiled call: the same kernels in the same order as
-VerletIntegrator.step + Corrections.apply, without a Python round trip (several microseconds of dispatch per
-kernel, which at 50x50 costs as much as the physics). Bit-identical to calling step once per substep.
+"""The substep order, defined once: forces and Verlet, then self-collision, objects (planes, then spheres) and
+the stretch limit (apply_corrections).
 
-The substep loop (_run) is inlined into two entry points: verlet_substeps, on one thread, and
-verlet_substeps_parallel, where its two loops over `chunks` (blocks of grid rows for the forces, shares of
-the hash's buckets for the own-box self-collision) run on numba's threads. Both give the same result: every
-block and share is computed exactly as on one thread. The rest (hash build, "neighbours" self-collision,
-object collisions, the sequential stretch limit) runs on one thread in both. The parallel entry point is
-itself the parallel function: a cached function that calls a parallel one can crash when loaded from the
-cache (numba issue 8578)."""
+Two paths run it. One step at a time: an integrator moves the masses, then Corrections.apply calls `correct`
+(apply_corrections on one thread); xpbd and implicit take this path too. A run of Verlet substeps in one
+compiled call (_run): without a Python round trip (several microseconds of dispatch per kernel, which at
+50x50 costs as much as the physics), bit-identical to calling VerletIntegrator.step once per substep.
+
+Every stage is inlined (inline="always"), so its two loops over `chunks` (blocks of grid rows for the forces,
+shares of the hash's buckets for the own-box self-collision) become numba's threads in verlet_substeps_parallel
+and plain loops elsewhere. Every block and share is computed exactly as on one thread, so both give the same
+result. The rest (hash build, "neighbours" self-collision, object collisions, the sequential stretch limit)
+runs on one thread in both. The parallel entry point is itself the parallel function: a cached function that
+calls a parallel one can crash when loaded from the cache (numba issue 8578), hence inlining, not calls."""
 import hashlib
 from pathlib import Path
+from typing import NamedTuple
 
-from numba import njit, prange
+import numpy as np
+from numba import njit
 
-from sim.kernels.collisions import collide_objects
-from sim.kernels.constraint import stretch_pass
-from sim.kernels.self_collision import (bucket_runs, build_hash, neighbour_pass, own_box_runs, split_runs)
-from sim.kernels.springs import PAD, forces_verlet_rows, to_planes_row
+from sim.kernels.collisions import Colliders, collide
+from sim.kernels.constraint import StretchTables, stretch_pass
+from sim.kernels.self_collision import SelfCollisionArgs, self_collision_pass
+from sim.kernels.springs import PAD, forces_verlet_blocks, to_planes_row
+
+# Per-frame counters, summed over substeps: CorrectionArgs.counters[...]
+CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS = 0, 1, 2
+
+
+class CorrectionArgs(NamedTuple):
+    """What happens after the integrator moves the masses, built once by sim.corrections.Corrections."""
+    pinned: np.ndarray  # (N,) bool
+    self_collision: SelfCollisionArgs
+    colliders: Colliders
+    stretch_limit: bool  # False: no stretch limit (stretch is still built)
+    stretch: StretchTables
+    last_corrected: np.ndarray  # (1,) int64: springs the last stretch pass corrected
+    counters: np.ndarray  # (3,) int64, see CONSTRAINT_CORRECTIONS
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters):
-    """`count` substeps from (x, x_last), ping-ponging with (y, y_last); the arguments of each stage come as a
-    tuple (see VerletIntegrator.advance for their order; over 30 arguments, Python passes a call's arguments as
-    *args, which numba cannot inline). springs_buf and acc hold one block per chunk. counters[0..2] += constraint corrections, object contacts,
-    self contacts. last_moved[0] / last_corrected[0]: what the last self-collision / stretch pass changed (the
-    former decides whether a "neighbours" pass screens first, see self_collision.screen_worthwhile). Returns
-    True when the result is in (y, y_last)."""
-    pinned, planes, rest, ks, external, mass, keep, dt, springs_buf, acc = springs
-    self_collision, neighbours, box, thickness, substeps, last_moved = hashing
-    cells, keys, bucket_of, bucket_start, bucket_items, flagged, dirty, local, local_keys, local_hits, runs, work = \
-        tables
-    has_objects, object_planes, spheres, contacts = objects
-    stretch, stretch_tables, last_corrected = limit
+def apply_corrections(x, x_last, args, chunks):
+    """Self-collision, objects, stretch limit on (x, x_last) just moved by the integrator, adding to
+    args.counters; the own-box self-collision in `chunks` shares."""
+    counters = args.counters
+    if args.self_collision.on:
+        counters[SELF_CONTACTS] += self_collision_pass(x, args.pinned, args.self_collision, chunks)
+    if args.colliders.has_objects:
+        counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders)
+    if args.stretch_limit:
+        args.last_corrected[0] = stretch_pass(x, args.pinned, args.stretch)
+        counters[CONSTRAINT_CORRECTIONS] += args.last_corrected[0]
+
+
+@njit(cache=True, error_model="numpy")
+def correct(x, x_last, args):
+    """apply_corrections on one thread: the one-step path (sim.corrections.Corrections.apply)."""
+    apply_corrections(x, x_last, args, 1)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _run(count, chunks, x, x_last, y, y_last, springs, corrections):
+    """`count` substeps from (x, x_last), ping-ponging with (y, y_last), over SpringArgs and CorrectionArgs
+    (springs_buf and acc hold one block per chunk). Returns True when the result is in (y, y_last)."""
+    planes = springs.planes
     nh, nw = planes.shape[1] - 2 * PAD, planes.shape[2] - 2 * PAD
     in_y = False
     for _ in range(count):
@@ -41,53 +71,24 @@ def _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects,
             src, src_last, dst, dst_last = y, y_last, x, x_last
         else:
             src, src_last, dst, dst_last = x, x_last, y, y_last
-        for j in range(nh):
+        for j in range(nh):  # one thread: a second launch per substep would cost more than the copy
             to_planes_row(src, nw, j, planes)
-        for b in prange(chunks):  # blocks of rows: each recomputes the two owner rows below it
-            j0 = b * nh // chunks
-            j1 = (b + 1) * nh // chunks
-            if j1 > j0:
-                forces_verlet_rows(src_last, pinned, planes, rest, ks, external, mass, keep, dt, j0, j1,
-                                   springs_buf[b], acc[b], dst, dst_last)
-        if self_collision:
-            build_hash(dst, box, cells, keys, bucket_of, bucket_start, bucket_items)
-            if neighbours:
-                moved = neighbour_pass(dst, pinned, 2.0 * thickness, substeps, cells, keys, bucket_of,
-                                       bucket_start, bucket_items, flagged, dirty, 32 * last_moved[0] < dst.shape[0])
-            else:
-                run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs, work)
-                moved = 0
-                for part in prange(chunks):
-                    moved += own_box_runs(dst, pinned, 2.0 * thickness, substeps, keys, bucket_items, runs,
-                                          split_runs(work, run_count, part, chunks),
-                                          split_runs(work, run_count, part + 1, chunks), local, local_keys,
-                                          local_hits)
-            last_moved[0] = moved
-            counters[2] += moved
-        if has_objects:
-            collide_objects(dst, dst_last, pinned, object_planes, spheres, contacts)
-            touched = 0
-            for i in range(contacts.shape[0]):
-                touched += contacts[i]
-            counters[1] += touched
-        if stretch:
-            last_corrected[0] = stretch_pass(dst, pinned, stretch_tables)
-            counters[0] += last_corrected[0]
+        forces_verlet_blocks(src_last, springs, chunks, dst, dst_last)
+        apply_corrections(dst, dst_last, corrections, chunks)
         in_y = not in_y
     return in_y
 
 
 @njit(cache=True, error_model="numpy")
-def verlet_substeps(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters):
+def verlet_substeps(count, chunks, x, x_last, y, y_last, springs, corrections):
     """_run on one thread (the chunks run one after another)."""
-    return _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters)
+    return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit,
-                             counters):
+def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corrections):
     """_run with its chunks on numba's threads."""
-    return _run(count, chunks, x, x_last, y, y_last, springs, hashing, tables, objects, limit, counters)
+    return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
 CALLEE_FILES = ("collisions.py", "constraint.py", "self_collision.py", "springs.py")
@@ -96,7 +97,8 @@ CALLEE_FILES = ("collisions.py", "constraint.py", "self_collision.py", "springs.
 def _drop_stale_cache() -> None:
     """numba keys a cached function on its own source file only, yet the kernels it calls are compiled into
     it: after an edit to one of their files, drop these functions' caches so they are rebuilt from the new
-    code."""
+    code. (Each argument NamedTuple lives in the file of the kernels that read it, so an edit to its fields
+    invalidates them too.)"""
     here = Path(__file__).parent
     digest = hashlib.sha256(b"".join((here / name).read_bytes() for name in CALLEE_FILES)).hexdigest()
     stamp = here / "__pycache__" / "substeps.callees"
@@ -105,7 +107,7 @@ def _drop_stale_cache() -> None:
             return
     except OSError:
         pass
-    for kernel in (verlet_substeps, verlet_substeps_parallel):
+    for kernel in (correct, verlet_substeps, verlet_substeps_parallel):
         kernel._cache.flush()
     try:
         stamp.parent.mkdir(exist_ok=True)

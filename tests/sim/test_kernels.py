@@ -180,22 +180,18 @@ def test_hash_self_collision_matches_brute_force(mode, seed):
 def test_boxes_sharing_a_bucket_stay_apart(mode, buckets):
     """With a table of 1-8 buckets most boxes share one: keys keep them apart, and the own-box pass, which walks
     bucket by bucket, still gives the reference's index-order result."""
-    from sim.corrections import SelfCollisionTables
-    from sim.kernels.self_collision import build_hash, self_collide
+    from sim.kernels.self_collision import SelfCollisionArgs, hash_tables, self_collide
     model = make_model(12, 10, self_collision=mode)
     x = crumpled(model, 7)
     box = model.hash_box / 4  # smaller boxes than the scene's: many boxes, few buckets
     want, want_moved = brute_self_collision(x, model.pinned, box, model.thickness, model.substeps,
                                             mode == "neighbours")
-    h = SelfCollisionTables(model.num_masses)
-    h.bucket_start = np.zeros(buckets + 1, dtype=np.int64)
-    h.dirty = np.zeros(buckets, dtype=np.uint8)
+    h = hash_tables(model.num_masses, buckets)
     got = x.copy()
-    build_hash(got, box, h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items)
+    moved = self_collide(got, model.pinned, SelfCollisionArgs(on=True, neighbours=mode == "neighbours", box=box,
+                                                              thickness=model.thickness,
+                                                              substeps=float(model.substeps), tables=h))
     assert len(np.unique(h.keys)) > 2 * buckets  # boxes do share buckets
-    moved = self_collide(got, model.pinned, model.thickness, float(model.substeps), mode == "neighbours", h.cells,
-                         h.keys, h.bucket_of, h.bucket_start, h.bucket_items, h.flagged, h.dirty, h.local,
-                         h.local_keys, h.local_hits, h.runs, h.work, True)
     assert moved == want_moved > 10
     if mode == "reference":
         np.testing.assert_array_equal(got, want)
@@ -226,12 +222,11 @@ def test_reference_mode_does_depend_on_box_edges():
 def test_hash_tables_are_reused():
     model = make_model(12, 10, self_collision="true")
     corrections = Corrections(model)
-    tables = corrections.hash
-    before = [id(a) for a in vars(tables).values() if isinstance(a, np.ndarray)]
+    before = [id(a) for a in corrections.hash]
     x = crumpled(model, 1)
     for _ in range(3):
         corrections.self_collide(x)
-    assert [id(a) for a in vars(tables).values() if isinstance(a, np.ndarray)] == before
+    assert [id(a) for a in corrections.hash] == before
 
 
 @pytest.mark.parametrize("name", ["selfCollision", "sphere"])
