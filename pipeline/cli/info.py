@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 
 from pipeline.stages.info import describe
-from pipeline.stages.logs import open_log_for
+from pipeline.stages.logs import open_log_for, verify_log
 
 
 def register(sub, help_line: str) -> None:
@@ -20,7 +20,7 @@ def register(sub, help_line: str) -> None:
 def run(args) -> int:
     log = open_log_for("info", args.log, announce_warnings=False)  # info lists them in its report
     if not args.no_verify:
-        log.verify()
+        verify_log(log)
     d = describe(log)
     if args.json:
         print(json.dumps(d, indent=2))

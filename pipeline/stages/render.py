@@ -14,6 +14,7 @@ import numpy as np
 
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
+from pipeline.stages.logs import malformed
 from pipeline.stages.render_settings import RenderOutputs, RenderSettings, check_uniforms
 from render.camera import fit_to_bounds, reference_camera
 from render.context import RenderContextError
@@ -71,7 +72,8 @@ def _read_frame(log, index: int):
     """A frame, or the exception that kept it from being read."""
     try:
         return log.frame(index)
-    except Exception as exc:  # LogError, a protobuf decode error or wrongly sized arrays: all mean unreadable
+    except Exception as exc:  # LogError, a protobuf decode error or a corrupt chunk: all mean unreadable
+        malformed(exc)  # but a frame that breaks the contract is an error
         return exc
 
 

@@ -19,7 +19,7 @@ from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
 from pipeline.stages.rerun_blueprint import default_blueprint
 from pipeline.stages.rerun_entities import log_static, send_frames
-from schemas.log import LogError
+from schemas.log import LogContentError, LogError
 
 DEFAULT_VIEWER_PORT = 9876
 DEFAULT_VIEWER_URL = f"rerun+http://127.0.0.1:{DEFAULT_VIEWER_PORT}/proxy"
@@ -52,6 +52,8 @@ def _read(log, index: int):
     """Frame and stats of one frame, or the reason it cannot be read, in one line."""
     try:
         return log.frame(index), log.stats(index), None
+    except LogContentError as exc:  # the log breaks the contract: an error, not a frame to skip
+        raise UserError(str(exc)) from None
     except LogError as exc:
         return None, None, str(exc)
     except Exception as exc:  # a corrupt chunk surfaces as zstd, protobuf or numpy errors

@@ -13,6 +13,7 @@ chunks: the "recovered" path.
   writer.py    LogWriter
   background.py  BackgroundLogWriter: the same writer on a thread of its own, beside the solver
   reader.py    LogReader, Topology, LogFrame, open_log
+  checks.py    what the reader checks: indices, array lengths, frame order and clock, finite values
   chunks.py    one chunk read with its CRC checked (reader and recovery share it)
   recovery.py  scanning a log that has no summary
   files.py     atomic_exclusive_open
@@ -21,11 +22,12 @@ Callers import from here (`from schemas.log import open_log`), not from the modu
 """
 from schemas.log.background import BackgroundLogWriter
 from schemas.log.files import atomic_exclusive_open
-from schemas.log.format import (MAGIC, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogError, frame_time_ns)
+from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME,
+                                TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogContentError, LogError,
+                                frame_time_ns)
 from schemas.log.reader import LogFrame, LogReader, Topology, open_log
 from schemas.log.writer import LogWriter
 
-__all__ = ["BackgroundLogWriter", "MAGIC", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS", "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE",
-           "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogError", "LogFrame", "LogReader", "LogWriter", "Topology",
-           "atomic_exclusive_open", "frame_time_ns", "open_log"]
+__all__ = ["BackgroundLogWriter", "MAGIC", "READABLE_VERSIONS", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS",
+           "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE", "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogContentError", "LogError",
+           "LogFrame", "LogReader", "LogWriter", "Topology", "atomic_exclusive_open", "frame_time_ns", "open_log"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.records import Chunk
 from mcap.stream_reader import breakup_chunk
@@ -18,13 +19,35 @@ class ChunkRef:
     end: int  # message_end_time
 
 
+class ChunkSizeError(ValueError):
+    """A chunk whose records do not come to the uncompressed size its header declares."""
+
+
+def _decompressed(chunk: Chunk, offset: int) -> Chunk:
+    """The chunk with its records uncompressed, their size checked against the declared one. zstd is streamed,
+    so a false declared size can neither pass unnoticed (the library trusts the frame's own size) nor make us
+    allocate it up front."""
+    if chunk.compression == "zstd":
+        data = zstandard.ZstdDecompressor().decompressobj().decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:  # lz4, which clothsim never writes: the library's own path
+        return chunk
+    if len(data) != chunk.uncompressed_size:
+        raise ChunkSizeError(f"chunk at byte {offset} declares {chunk.uncompressed_size} uncompressed bytes but "
+                             f"holds {len(data)}")
+    return Chunk(compression="", data=data, message_start_time=chunk.message_start_time,
+                 message_end_time=chunk.message_end_time, uncompressed_crc=chunk.uncompressed_crc,
+                 uncompressed_size=len(data))
+
+
 def chunk_records(path: Path, ref: ChunkRef) -> list:
-    """The chunk's records (channels, messages); raises on a corrupt chunk. The CRC is checked so that flipped
-    bytes never replay as garbage."""
+    """The chunk's records (channels, messages); raises on a corrupt chunk. The CRC and the declared size are
+    checked so that flipped bytes never replay as garbage."""
     with open(path, "rb") as f:
         f.seek(ref.offset + OPCODE_AND_LENGTH)
         chunk = Chunk.read(ReadDataStream(f))
-    return breakup_chunk(chunk, validate_crc=True)
+    return breakup_chunk(_decompressed(chunk, ref.offset), validate_crc=True)
 
 
 def chunk_records_or_skip(path: Path, ref: ChunkRef, warnings: list) -> list:
@@ -33,6 +56,12 @@ def chunk_records_or_skip(path: Path, ref: ChunkRef, warnings: list) -> list:
     try:
         return chunk_records(path, ref)
     except Exception as exc:
-        warnings.append(f"chunk at byte {ref.offset} is corrupt ({exc.__class__.__name__}): skipped")
-        ref.start, ref.end = 1, 0  # never matches a time again
+        skip_corrupt(ref, exc, warnings)
         return []
+
+
+def skip_corrupt(ref: ChunkRef, exc: Exception, warnings: list) -> None:
+    """Say why the chunk is unreadable, and make sure it is never looked at again."""
+    warnings.append(f"{exc}: corrupt, skipped" if isinstance(exc, ChunkSizeError) else
+                    f"chunk at byte {ref.offset} is corrupt ({exc.__class__.__name__}): skipped")
+    ref.start, ref.end = 1, 0  # never matches a time again

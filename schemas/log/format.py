@@ -7,11 +7,13 @@ import numpy as np
 
 from schemas import messages
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields
+READABLE_VERSIONS = (1, 2)
 TOPIC_SCENE, TOPIC_TOPOLOGY = "/scene", "/cloth/topology"
 TOPIC_FRAME, TOPIC_STATS = "/cloth/frame", "/solver/stats"
 TOPICS = {TOPIC_SCENE: messages.Scene, TOPIC_TOPOLOGY: messages.ClothTopology,
           TOPIC_FRAME: messages.ClothFrame, TOPIC_STATS: messages.SolverStats}
+WIRE_TOPICS = {topic: messages.WIRE[cls.DESCRIPTOR.name] for topic, cls in TOPICS.items()}  # what we parse
 RUN_METADATA = "clothsim.run"
 MAGIC = b"\x89MCAP0\r\n"
 STATS_FIELDS = ("substeps", "wall_time", "kinetic_energy", "max_strain", "constraint_corrections",
@@ -20,6 +22,11 @@ STATS_FIELDS = ("substeps", "wall_time", "kinetic_energy", "max_strain", "constr
 
 class LogError(ValueError):
     """A log that cannot be read; the message is one line naming the file."""
+
+
+class LogContentError(LogError):
+    """A log that reads but breaks the contract (a vertex index past the cloth, a NaN, a frame out of place):
+    one line naming the file, the topic, the frame where there is one, and the field."""
 
 
 def frame_time_ns(frame: int, frames_per_sec: float) -> int:

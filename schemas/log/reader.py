@@ -1,8 +1,10 @@
 """LogReader: what a log holds, read through the chunk index. open_log() builds one, recovering a log
-without a summary by scanning its complete chunks (recovery.py)."""
+without a summary by scanning its complete chunks (recovery.py). It reads logs of schema versions 1 and 2 (the
+same bytes), and checks what it reads (checks.py): the topology on open, each frame as it is read."""
 from __future__ import annotations
 
 import json
+from bisect import bisect_left, bisect_right
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -11,10 +13,11 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 
-from schemas import messages
-from schemas.log.chunks import ChunkRef, chunk_records, chunk_records_or_skip
-from schemas.log.format import (MAGIC, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogError, frame_time_ns)
+from schemas.log import checks
+from schemas.log.chunks import ChunkRef, chunk_records, chunk_records_or_skip, skip_corrupt
+from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
+                                TOPIC_STATS, TOPIC_TOPOLOGY, WIRE_TOPICS, LogContentError, LogError,
+                                frame_time_ns)
 from schemas.log.recovery import frames_in_order, scan_chunks
 
 
@@ -72,7 +75,7 @@ class LogReader:
         # one chunk decoded at a time: frames read in order decompress each chunk once
         if self._cache[0] is ref:
             return self._cache[1]
-        out = {}
+        out, frame_times = {}, []
         for record in chunk_records(self.path, ref):
             if isinstance(record, Channel):
                 self._channels[record.id] = record.topic
@@ -80,26 +83,31 @@ class LogReader:
                 topic = self._channels.get(record.channel_id)
                 if topic in (TOPIC_FRAME, TOPIC_STATS):
                     out[(topic, record.log_time)] = record.data
+                    if topic == TOPIC_FRAME:
+                        frame_times.append(record.log_time)
+        checks.check_frame_order(self.path, frame_times, self.frames_per_sec)
         self._cache = (ref, out)
         return out
 
     def _message(self, topic: str, frame: int):
         if not 0 <= frame < self.frame_count:
             raise IndexError(f"{self.path}: frame {frame} is outside 0..{self.frame_count - 1}")
-        t = self.frame_times[frame]
+        t, covered = self.frame_times[frame], False
         for ref in self._chunks:
             if ref.start <= t <= ref.end:
+                covered = True
                 data = self._chunk_messages(ref).get((topic, t))
                 if data is not None:
-                    return TOPICS[topic].FromString(data)
+                    return WIRE_TOPICS[topic].FromString(data)
+        if covered and not self.recovered:  # the chunks that span its time were read and hold no such message
+            raise LogContentError(f"{self.path}: {topic} frame {frame}: log_time: no message at {t} ns = frame / fps")
         raise LogError(f"{self.path}: frame {frame} is indexed but its {topic} message is missing")
 
     def frame(self, index: int) -> LogFrame:
         msg = self._message(TOPIC_FRAME, index)
-        n = self.topology.num_vertices
-        return LogFrame(int(msg.frame), float(msg.sim_time),
-                        np.frombuffer(msg.positions, dtype="<f4").reshape(n, 3),
-                        np.frombuffer(msg.normals, dtype="<f4").reshape(n, 3))
+        positions, normals = checks.frame_arrays(self.path, index, msg, self.topology.num_vertices,
+                                                 self.frames_per_sec)
+        return LogFrame(int(msg.frame), float(msg.sim_time), positions, normals)
 
     def frames(self, start: int = 0, stop: int | None = None, step: int = 1) -> Iterator[LogFrame]:
         for i in range(*slice(start, stop, step).indices(self.frame_count)):
@@ -114,15 +122,32 @@ class LogReader:
 
     def stats(self, index: int) -> dict:
         msg = self._message(TOPIC_STATS, index)
+        checks.check_stats(self.path, index, msg, self.frames_per_sec)
         return {"frame": int(msg.frame), "sim_time": float(msg.sim_time),
                 **{k: getattr(msg, k) for k in STATS_FIELDS}}
 
     def verify(self) -> list:
-        """Read every chunk once with its CRC checked; corrupt ones are added to (and returned from) warnings."""
+        """Read every chunk once with its CRC and size checked, and check every frame and stats message in it.
+        A corrupt chunk is added to (and returned from) warnings, its frames skipped; a malformed message raises
+        LogContentError."""
         before = len(self.warnings)
         for ref in self._chunks:
-            if ref.start <= ref.end:
-                chunk_records_or_skip(self.path, ref, self.warnings)
+            if ref.start > ref.end:
+                continue
+            try:
+                held = self._chunk_messages(ref)
+            except LogContentError:
+                raise
+            except Exception as exc:
+                skip_corrupt(ref, exc, self.warnings)
+                continue
+            n, fps = self.topology.num_vertices, self.frames_per_sec
+            for i in range(bisect_left(self.frame_times, ref.start), bisect_right(self.frame_times, ref.end)):
+                frame, stats = (held.get((topic, self.frame_times[i])) for topic in (TOPIC_FRAME, TOPIC_STATS))
+                if frame is not None:
+                    checks.frame_arrays(self.path, i, WIRE_TOPICS[TOPIC_FRAME].FromString(frame), n, fps)
+                if stats is not None:
+                    checks.check_stats(self.path, i, WIRE_TOPICS[TOPIC_STATS].FromString(stats), fps)
         self._cache = (None, None)
         return self.warnings[before:]
 
@@ -190,19 +215,19 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
                 topic = log._channels.get(record.channel_id)
                 try:
                     if topic == TOPIC_SCENE and scene_msg is None:
-                        scene_msg = messages.Scene.FromString(record.data)
+                        scene_msg = WIRE_TOPICS[TOPIC_SCENE].FromString(record.data)
                     elif topic == TOPIC_TOPOLOGY and topo_msg is None:
-                        topo_msg = messages.ClothTopology.FromString(record.data)
+                        topo_msg = WIRE_TOPICS[TOPIC_TOPOLOGY].FromString(record.data)
                     elif topic == TOPIC_FRAME and frame_counts is None:
-                        frame = messages.ClothFrame.FromString(record.data).frame
+                        frame = WIRE_TOPICS[TOPIC_FRAME].FromString(record.data).frame
                         frame_times.setdefault(frame, record.log_time)
                 except Exception:
                     raise LogError(f"{log.path}: {topic} message does not decode as clothsim's schema") from None
     if scene_msg is None or topo_msg is None:
         raise LogError(f"{log.path}: not a clothsim log (no readable {TOPIC_SCENE} and {TOPIC_TOPOLOGY})")
-    if scene_msg.schema_version > SCHEMA_VERSION:
+    if scene_msg.schema_version > max(READABLE_VERSIONS):
         raise LogError(f"{log.path}: written by a newer clothsim (log schema {scene_msg.schema_version}, "
-                       f"this reader knows {SCHEMA_VERSION})")
+                       f"this reader knows {', '.join(map(str, READABLE_VERSIONS))})")
     try:
         log.scene, log.solver = json.loads(scene_msg.scene_json), json.loads(scene_msg.solver_json)
         fps = float(log.scene["simulation"]["frames_per_sec"])
@@ -211,13 +236,10 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
     log.source, log.schema_version = scene_msg.source, scene_msg.schema_version
     log.versions = {"clothsim": scene_msg.clothsim_version, "numpy": scene_msg.numpy_version,
                     "numba": scene_msg.numba_version}
-    nw, nh = topo_msg.num_width_points, topo_msg.num_height_points
-    try:
-        log.topology = Topology(nw, nh, np.frombuffer(topo_msg.triangles, dtype="<u4").reshape(-1, 3),
-                                np.frombuffer(topo_msg.uvs, dtype="<f4").reshape(nw * nh, 2),
-                                np.frombuffer(topo_msg.pinned, dtype="<u4"))
-    except ValueError:
-        raise LogError(f"{log.path}: {TOPIC_TOPOLOGY}: array sizes do not match the grid") from None
+    if not isinstance(log.scene.get("cloth"), dict):
+        raise LogError(f"{log.path}: {TOPIC_SCENE}: scene_json is not a clothsim scene (no cloth)")
+    log.topology = Topology(int(topo_msg.num_width_points), int(topo_msg.num_height_points),
+                            *checks.topology_arrays(log.path, topo_msg, log.scene["cloth"]))
     if frame_counts is not None:
         frame_id = next((cid for cid, topic in log._channels.items() if topic == TOPIC_FRAME), None)
         count = frame_counts.get(frame_id, 0)

@@ -1,14 +1,22 @@
-"""LogWriter: the log `simulate` writes, one frame at a time."""
+"""LogWriter: the log `simulate` writes, one frame at a time.
+
+Messages are serialised through the WIRE classes (arrays as bytes straight from numpy); the channels declare
+cloth.proto's own schema, in which those bytes are packed repeated numbers."""
 from __future__ import annotations
 
 import json
 
 import numpy as np
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType, IndexType, Writer
 
 from schemas import messages
 from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, f32_bytes, frame_time_ns, u32_bytes)
+                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS, f32_bytes, frame_time_ns,
+                                u32_bytes)
+
+# The mcap writer's default (ALL) adds an attachment index group even with no attachment, which checkers such
+# as `pymcap-cli doctor` reject as a summary offset pointing at a missing group: name what a log holds.
+INDEX_TYPES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
 
 
 class LogWriter:
@@ -16,7 +24,7 @@ class LogWriter:
 
     def __init__(self, stream, chunk_size: int = 1 << 20):
         self._stream = stream
-        self._mcap = Writer(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._mcap = Writer(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD, index_types=INDEX_TYPES)
         self._mcap.start(profile="", library="clothsim")
         schema_ids = {cls.DESCRIPTOR.full_name: None for cls in TOPICS.values()}
         for name in schema_ids:
@@ -39,12 +47,12 @@ class LogWriter:
     def write_header(self, scene: dict, solver: dict, source: str, versions: dict,
                      num_width_points: int, num_height_points: int, triangles, uvs, pinned) -> None:
         self.frames_per_sec = float(scene["simulation"]["frames_per_sec"])
-        self._add(TOPIC_SCENE, messages.Scene(
+        self._add(TOPIC_SCENE, WIRE_TOPICS[TOPIC_SCENE](
             scene_json=json.dumps(scene, sort_keys=True), solver_json=json.dumps(solver, sort_keys=True),
             schema_version=SCHEMA_VERSION, source=source, clothsim_version=versions.get("clothsim", ""),
             numpy_version=versions.get("numpy", ""), numba_version=versions.get("numba", "")), 0)
         triangles = np.asarray(triangles)
-        self._add(TOPIC_TOPOLOGY, messages.ClothTopology(
+        self._add(TOPIC_TOPOLOGY, WIRE_TOPICS[TOPIC_TOPOLOGY](
             num_width_points=num_width_points, num_height_points=num_height_points,
             triangles=u32_bytes(triangles), uvs=f32_bytes(uvs, 2), pinned=u32_bytes(pinned),
             num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
@@ -52,11 +60,11 @@ class LogWriter:
 
     def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:
         t = frame_time_ns(frame, self.frames_per_sec)
-        self._add(TOPIC_FRAME, messages.ClothFrame(frame=frame, sim_time=sim_time,
-                                                   positions=f32_bytes(positions, 3),
-                                                   normals=f32_bytes(normals, 3)), t)
-        self._add(TOPIC_STATS, messages.SolverStats(frame=frame, sim_time=sim_time,
-                                                    **{k: stats[k] for k in STATS_FIELDS}), t)
+        self._add(TOPIC_FRAME, WIRE_TOPICS[TOPIC_FRAME](frame=frame, sim_time=sim_time,
+                                                        positions=f32_bytes(positions, 3),
+                                                        normals=f32_bytes(normals, 3)), t)
+        self._add(TOPIC_STATS, WIRE_TOPICS[TOPIC_STATS](frame=frame, sim_time=sim_time,
+                                                        **{k: stats[k] for k in STATS_FIELDS}), t)
         self.frames_written += 1
         self._stream.flush()  # a completed chunk reaches the disk at once, for a killed run to keep it
 

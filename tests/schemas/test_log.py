@@ -82,7 +82,9 @@ def test_any_mcap_tool_decodes_it_from_the_embedded_schemas(small_log):
     assert all(c.message_encoding == "protobuf" for c in summary.channels.values())
     frames = _decoded_frames(small_log)
     assert len(frames) == 40
-    assert all(len(decoded.positions) == 144 * 3 * 4 for _, _, decoded in frames)
+    log = open_log(small_log)  # schema version 2: the embedded schema shows the arrays as numbers
+    assert all(np.array_equal(np.asarray(decoded.positions, dtype=np.float32),
+                              log.frame(decoded.frame).positions.ravel()) for _, _, decoded in frames)
 
 
 def test_log_time_is_the_frames_sim_time_in_nanoseconds(small_log):
