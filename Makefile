@@ -17,7 +17,7 @@ DEMO_SECONDS ?= 3
 
 FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
 
-.PHONY: all demo test test-fast bench chart golden golden-images proto venv egl clean help simulate replay render sheet
+.PHONY: all demo test test-fast bench chart golden golden-images proto foxglove-proto venv egl clean help simulate replay render sheet
 all: demo
 # logs and recordings are products, not intermediates: never delete them after a chained build
 .SECONDARY:
@@ -38,7 +38,7 @@ $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory egl
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -e '.[test,usd]'
 	touch $@
 
 # Headless rendering needs Mesa's EGL; install it when missing and we are root (Debian/Ubuntu).
@@ -65,6 +65,9 @@ golden: $(STAMP)
 
 proto:
 	$(PY) -m grpc_tools.protoc -Ischemas --include_imports --descriptor_set_out=schemas/cloth.desc schemas/cloth.proto
+
+foxglove-proto: $(STAMP)
+	$(PY) -m tests.make_foxglove_desc
 
 # --- the pipeline ---------------------------------------------------------------------------------------
 $(OUT)/logs/%.mcap: scenes/%.json $(STAMP)

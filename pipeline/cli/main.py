@@ -18,6 +18,7 @@ COMMANDS = {
     "render": ("pipeline.cli.render", "re-shade a log's frames headlessly: PNGs, a video, a contact sheet"),
     "study": ("pipeline.cli.study", "measure the integrators' error against cost and where they go unstable"),
     "sweep": ("pipeline.cli.sweep", "simulate parameter combinations and compare them on one sheet"),
+    "export": ("pipeline.cli.export", "write a log's cloth as USD, OBJ, PLY or a Foxglove MCAP for other tools"),
 }
 
 

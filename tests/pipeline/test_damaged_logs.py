@@ -33,6 +33,7 @@ COMMANDS = {
     "replay": lambda log, out: ["replay", str(log), "--save", str(out / "x.rrd"), "--quiet"],
     "render": lambda log, out: ["render", str(log), "--shader", "normal", "--size", "64x48", "--out", str(out),
                                 "--quiet"],
+    "export": lambda log, out: ["export", str(log), "--format", "obj", "--out", str(out / "obj"), "--quiet"],
 }
 
 

@@ -114,6 +114,7 @@ COMMANDS = {
     "replay": lambda log, out: ["replay", str(log), "--save", str(out / "x.rrd"), "--quiet"],
     "render": lambda log, out: ["render", str(log), "--shader", "normal", "--size", "32x24", "--out", str(out),
                                 "--quiet"],
+    "export": lambda log, out: ["export", str(log), "--format", "ply", "--out", str(out / "ply"), "--quiet"],
 }
 
 
