@@ -12,6 +12,9 @@ from sim.integrators import make_integrator
 from sim.kernels.diagnostics import farthest_from, kinetic_energy, max_strain
 from sim.kernels.normals import vertex_normals
 from sim.state import State
+from sim.thread_choice import PROBE_SUBSTEPS
+
+PROBING_FRAME = PROBE_SUBSTEPS + 1  # a first frame this long runs both loops where threads are a choice
 
 
 class SimulationDiverged(RuntimeError):
@@ -45,12 +48,24 @@ def escape_radius(model, sim_time: float) -> float:
 class Simulator:
     def __init__(self, model, integrator: str = "verlet", **options):
         self.model = model
+        self._recipe = (integrator, options)
         self.integrator = make_integrator(integrator, model, **options)
         self.state = State.at_rest(model)
         self._scratch = State.at_rest(model)
         self._normals = np.zeros_like(self.state.positions)
         self._centre = model.rest_positions.mean(axis=0)
         self.substeps_done = 0
+
+    def warm_up(self) -> float:
+        """Load every kernel this run calls, on a throwaway simulator of the same model, so that frame
+        timings hold the physics only; returns the seconds it took. numba compiles the kernels once after an
+        install (10-20 s) and loads them from its cache after that (0.2-0.5 s in a fresh process)."""
+        started = time.perf_counter()
+        name, options = self._recipe
+        spare = Simulator(self.model, name, **options)
+        spare.advance(PROBING_FRAME)
+        spare._frame(1, 0.0)
+        return time.perf_counter() - started
 
     def substep(self) -> None:
         self.integrator.step(self.state, self._scratch, self.model.dt)

@@ -10,7 +10,8 @@ Every stage is inlined (inline="always"), so its two loops over `chunks` (blocks
 shares of the hash's buckets for the own-box self-collision) become numba's threads in verlet_substeps_parallel
 and plain loops elsewhere. Every block and share is computed exactly as on one thread, so both give the same
 result. The rest (hash build, "neighbours" self-collision, object collisions, the sequential stretch limit)
-runs on one thread in both. The parallel entry point is itself the parallel function: a cached function that
+runs on one thread in both. Both entry points release the GIL, so the log's writer thread encodes and
+compresses while a frame's substeps run (schemas.log.BackgroundLogWriter). The parallel entry point is itself the parallel function: a cached function that
 calls a parallel one can crash when loaded from the cache (numba issue 8578), hence inlining, not calls."""
 import hashlib
 from pathlib import Path
@@ -79,13 +80,13 @@ def _run(count, chunks, x, x_last, y, y_last, springs, corrections):
     return in_y
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def verlet_substeps(count, chunks, x, x_last, y, y_last, springs, corrections):
     """_run on one thread (the chunks run one after another)."""
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@njit(cache=True, error_model="numpy", parallel=True, nogil=True)
 def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corrections):
     """_run with its chunks on numba's threads."""
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)

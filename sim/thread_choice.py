@@ -1,0 +1,80 @@
+"""Which substep loop runs, the threaded one or the one-thread one, chosen by timing both on live substeps.
+
+On a quiet machine numba's threads make pinned2 about 1.3x faster. On a busy one they make it many times
+slower: the threaded loop meets its threads twice a substep, and when another process holds a core every
+meeting waits for the scheduler to hand one back (measured: 2 threaded substeps took 18 ms where one thread
+took 1 ms, with the other core busy). No setting is right for both, and the load changes while a run goes on.
+
+So a frame runs in segments, each timed, and every segment goes to the loop that was faster per substep when
+last timed. The loop not in use is timed now and then by a probe of PROBE_SUBSTEPS: probes come every few
+frames at first and grow rarer while the choice holds (the interval doubles up to MAX_INTERVAL frames). A
+probe that wins is confirmed by a second before the choice flips, so one lucky timing costs two short probes,
+not a frame on the wrong loop; a segment that turns slow (load arrived) hands the rest back at once. Both loops
+give the same result bit for bit, so the choice changes the speed only."""
+from __future__ import annotations
+
+PROBE_SUBSTEPS = 2  # a probe of the loop not in use (a frame has 30 at the reference's step)
+CONFIRM_SUBSTEPS = 4  # a winning probe is run again, this long, before the choice flips
+SEGMENT_SUBSTEPS = 10  # the chosen loop, timed: each kernel call costs some 50 us of dispatch
+FIRST_INTERVAL = 4  # frames between probes after a flip
+MAX_INTERVAL = 128  # ... and at most, while the choice holds (1.4 s of a 90 fps run)
+MARGIN = 0.95  # the other loop must be this much faster per substep to take over: a tie keeps the choice
+
+
+class ThreadChoice:
+    def __init__(self, threaded: bool = True):
+        self.threaded = threaded  # the current choice
+        self.per_substep = {True: None, False: None}  # seconds, when each loop was last timed
+        self.interval = FIRST_INTERVAL
+        self._countdown = 0  # frames until the next probe: the first frame probes
+        self._probing = None  # "baseline" (the loop in use, never timed yet), "probe", "confirm" or None
+        self._choice_at_probe = threaded
+        self.probes = self.flips = 0
+
+    def start_frame(self) -> None:
+        if self._countdown <= 0:
+            first = self.per_substep[self.threaded] is None
+            self._probing, self._choice_at_probe = "baseline" if first else "probe", self.threaded
+            self.probes += 1
+        self._countdown -= 1
+
+    def next_segment(self, remaining: int) -> tuple[bool, int]:
+        """(threaded?, substeps) of the next segment of a frame with `remaining` substeps left."""
+        if self._probing == "baseline":
+            return self.threaded, min(PROBE_SUBSTEPS, remaining)
+        if self._probing == "probe":
+            return not self.threaded, min(PROBE_SUBSTEPS, remaining)
+        if self._probing == "confirm":
+            return not self.threaded, min(CONFIRM_SUBSTEPS, remaining)
+        return self.threaded, min(SEGMENT_SUBSTEPS, remaining)
+
+    def record(self, threaded: bool, substeps: int, seconds: float) -> None:
+        """A segment's timing: the estimate of its loop, and the choice for the next segment."""
+        self.per_substep[threaded] = seconds / substeps
+        other = self.per_substep[not self.threaded]
+        mine = self.per_substep[self.threaded]
+        faster = other is not None and mine is not None and other < MARGIN * mine
+        if self._probing == "baseline":
+            self._probing = "probe"
+        elif self._probing == "probe":
+            self._probing = "confirm" if faster else None
+        elif self._probing == "confirm":
+            self._probing = None
+            if faster:
+                self._flip()
+        elif faster:  # the loop in use turned slow: the other takes over at once
+            self._flip()
+
+    def end_frame(self) -> None:
+        """Probes come rarer while the choice holds, often again after it changed."""
+        self._probing = None
+        if self._countdown < 0:  # this frame probed
+            held = self.threaded == self._choice_at_probe
+            self.interval = min(2 * self.interval, MAX_INTERVAL) if held else FIRST_INTERVAL
+            self._countdown = self.interval
+
+    def _flip(self) -> None:
+        self.threaded = not self.threaded
+        self.flips += 1
+        self.interval = FIRST_INTERVAL  # the load changed: look again soon
+        self._countdown = min(self._countdown, FIRST_INTERVAL)

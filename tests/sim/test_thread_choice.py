@@ -1,0 +1,79 @@
+"""The choice between the threaded and the one-thread substep loop: it follows the timings, and it never
+changes the result."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim import Simulator, build_model
+from sim.thread_choice import (CONFIRM_SUBSTEPS, FIRST_INTERVAL, PROBE_SUBSTEPS, SEGMENT_SUBSTEPS,
+                               ThreadChoice)
+
+SLOW, FAST = 1e-3, 1e-4  # seconds per substep
+
+
+def run_frame(choice: ThreadChoice, substeps: int, cost) -> list:
+    """One frame through the choice, each loop costing cost[threaded] per substep; the segments it ran."""
+    segments, remaining = [], substeps
+    choice.start_frame()
+    while remaining:
+        threaded, n = choice.next_segment(remaining)
+        choice.record(threaded, n, cost[threaded] * n)
+        segments.append((threaded, n))
+        remaining -= n
+    choice.end_frame()
+    return segments
+
+
+def test_the_first_frame_times_the_other_loop_and_keeps_the_faster():
+    choice = ThreadChoice(threaded=True)
+    segments = run_frame(choice, 30, {True: SLOW, False: FAST})  # a busy machine: threads are slow
+    assert segments[0] == (True, PROBE_SUBSTEPS)  # the loop in use, timed first
+    assert segments[1] == (False, PROBE_SUBSTEPS)  # the probe
+    assert segments[2] == (False, CONFIRM_SUBSTEPS)  # won, so confirmed before the flip
+    assert not choice.threaded and all(not t for t, _ in segments[3:])
+
+
+def test_a_probe_that_loses_costs_only_the_probe():
+    choice = ThreadChoice(threaded=True)
+    segments = run_frame(choice, 30, {True: FAST, False: SLOW})  # a quiet machine: threads win
+    assert segments[:2] == [(True, PROBE_SUBSTEPS), (False, PROBE_SUBSTEPS)]
+    assert all(t for t, _ in segments[2:]) and max(n for _, n in segments) == SEGMENT_SUBSTEPS
+    assert choice.threaded and choice.flips == 0
+
+
+def test_probes_grow_rarer_while_the_choice_holds():
+    choice = ThreadChoice(threaded=True)
+    probed = [any(not t for t, _ in run_frame(choice, 30, {True: FAST, False: SLOW})) for _ in range(80)]
+    gaps = np.diff(np.flatnonzero(probed)) - 1  # frames between probes
+    assert list(gaps[:3]) == [2 * FIRST_INTERVAL, 4 * FIRST_INTERVAL, 8 * FIRST_INTERVAL]
+
+
+def test_a_loop_that_turns_slow_hands_over_at_once():
+    choice = ThreadChoice(threaded=True)
+    run_frame(choice, 30, {True: FAST, False: SLOW})
+    segments = run_frame(choice, 30, {True: 10 * SLOW, False: SLOW})  # load arrives: threads wait
+    assert segments[0] == (True, SEGMENT_SUBSTEPS) and not choice.threaded  # one segment on the slow loop
+    assert all(not t for t, _ in segments[1:])
+    assert choice.interval == FIRST_INTERVAL
+
+
+class Alternating(ThreadChoice):
+    """Flips at every segment, in segments of 3 substeps: both loops take turns inside every frame."""
+
+    def next_segment(self, remaining):
+        self.threaded = not self.threaded
+        return self.threaded, min(3, remaining)
+
+
+@pytest.mark.parametrize("scene_name", ["selfCollision", "sphere"])
+def test_switching_loops_gives_the_same_trajectory_bit_for_bit(reference_scene, scene_name):
+    scene = reference_scene(scene_name, "cloth.num_width_points=20", "cloth.num_height_points=20",
+                            "cloth.pinned=[]")
+    model = build_model(scene)
+    one_thread = Simulator(model, parallel=False)
+    switching = Simulator(model, parallel=True, chunks=2)
+    switching.integrator.thread_choice = Alternating()
+    for a, b in zip(one_thread.frames(12), switching.frames(12)):
+        assert np.array_equal(a.positions, b.positions), f"frame {a.index}"
+    assert np.array_equal(one_thread.state.last_positions, switching.state.last_positions)
