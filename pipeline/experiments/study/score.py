@@ -1,0 +1,87 @@
+"""The study's scoring: each run's error against its case's reference solution, the cheapest run under each
+tolerance, the Pareto front of error against cost, and the ablation's table."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pipeline.experiments.study.plan import ABLATION_PARTS, TOLERANCES
+
+
+def score(results: list) -> list:
+    """Errors against each case's reference solution; energy drift in units of the cloth's weight x width."""
+    references = {r["case"]: r for r in results if r["section"] == "reference"}
+    for r in results:
+        r["rms_error"] = r["max_error"] = r["energy_drift"] = math.nan
+        ref = references.get(r["case"]) if r["section"] != "stability" else None
+        if ref is None or r["diverged"] or ref["diverged"]:
+            continue
+        distance = np.linalg.norm(r["positions"] - ref["positions"], axis=1)
+        r["rms_error"] = float(np.sqrt((distance ** 2).mean())) / r["width"]
+        r["max_error"] = float(distance.max()) / r["width"]
+        r["energy_drift"] = (r["energy"] - ref["energy"]) / r["weight_scale"]
+    return results
+
+
+def pareto_front(points: list) -> list:
+    """(cost, error, ...) tuples none of which another beats on both: sorted by cost, error falling."""
+    front, best = [], math.inf
+    for p in sorted(points, key=lambda p: (p[0], p[1])):
+        if p[1] < best:
+            front.append(p)
+            best = p[1]
+    return front
+
+
+def winners(results: list, cases: list) -> list:
+    """Per case and tolerance: the cheapest run whose max error is under it."""
+    rows = []
+    for case in cases:
+        runs = [r for r in results if r["section"] == "study" and r["case"] == case and not r["diverged"]]
+        for tolerance in TOLERANCES:
+            ok = [r for r in runs if r["max_error"] <= tolerance]
+            best = min(ok, key=lambda r: r["cpu_per_sim_second"]) if ok else None
+            rows.append((case, tolerance, best))
+    return rows
+
+
+def reference_change(results: list, case: str):
+    """How much the reference moves when its step is halved: errors below this are not resolved."""
+    ref = next((r for r in results if r["section"] == "reference" and r["case"] == case), None)
+    if ref is None:
+        return None
+    half = [r for r in results if r["case"] == case and r["integrator"] == ref["integrator"]
+            and r["substeps"] == ref["substeps"] // 2 and r["section"] in ("study", "reference-check")]
+    return half[0]["max_error"] if half and not half[0]["diverged"] else None
+
+
+
+def ablation_rows(results: list, scenes: list) -> list:
+    """Per scene and part: the best-of-repeats CPU cost with and without it, and how far the cloth ends up
+    from where the full scene puts it."""
+    rows = []
+    for scene in scenes:
+        def best(part):
+            runs = [r for r in results if r["case"] == scene and r["part"] == part]
+            return min(runs, key=lambda r: r["cpu_per_sim_second"])
+        full = best("none")
+        for part in ABLATION_PARTS:
+            off = best(part)
+            if full["diverged"] or off["diverged"]:
+                change = math.nan
+            else:
+                change = float(np.linalg.norm(full["positions"] - off["positions"], axis=1).max())
+            rows.append({"scene": scene, "part": part, "in_scene": has_part(scene, part),
+                         "with_part": full["cpu_per_sim_second"], "without_part": off["cpu_per_sim_second"],
+                         "time_saved_fraction": 1.0 - off["cpu_per_sim_second"] / full["cpu_per_sim_second"],
+                         "max_vertex_change_m": change})
+    return rows
+
+
+def has_part(scene_name: str, part: str) -> bool:
+    from schemas.scene import load_scene
+    scene, _ = load_scene(scene_name)
+    return {"self-collision": scene["simulation"]["self_collision"] not in (False, "off"),
+            "bending springs": bool(scene["cloth"]["enable_bending"]), "Provot constraint": True,
+            "collision objects": bool(scene["sphere"] or scene["plane"])}[part]
