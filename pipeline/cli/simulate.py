@@ -9,7 +9,7 @@ from pathlib import Path
 from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
 from pipeline.stages.simulate import DIVERGED, INTERRUPTED, integrator_of, resolve_substeps, run_to_log
-from schemas.log import LogWriter, atomic_exclusive_open
+from schemas.log import BackgroundLogWriter, atomic_exclusive_open
 from schemas.scene import SceneError, load_scene, scene_source
 from sim.integrators import INTEGRATORS
 
@@ -30,6 +30,9 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a scene key, e.g. --set cloth.ks=50000 --set simulation.self_collision=false")
     p.add_argument("--integrator", choices=sorted(INTEGRATORS), help="overrides simulation.integrator")
+    p.add_argument("--threads", type=int, metavar="N",
+                   help="numba threads for the solver (default: every core, and each frame on one thread "
+                        "instead whenever that is faster, as on a busy machine; 1 never starts threads)")
     p.add_argument("--force", action="store_true", help="overwrite an existing log")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -79,7 +82,17 @@ class StopFlag:
         signal.signal(signal.SIGINT, self._old)
 
 
+def use_threads(count: int | None) -> None:
+    if count is None:
+        return
+    import numba
+    if not 1 <= count <= numba.config.NUMBA_NUM_THREADS:
+        raise UserError(f"--threads: must be 1..{numba.config.NUMBA_NUM_THREADS} (NUMBA_NUM_THREADS), got {count}")
+    numba.set_num_threads(count)
+
+
 def run(args) -> int:
+    use_threads(args.threads)
     try:
         scene, scene_path = load_scene(args.scene, args.overrides)
     except SceneError as exc:
@@ -94,7 +107,7 @@ def run(args) -> int:
               file=sys.stderr)
 
     stream = open_output(out, args.force)
-    writer = LogWriter(stream)
+    writer = BackgroundLogWriter(stream)  # encoding and compression beside the solver
     started = time.perf_counter()
     try:
         with StopFlag() as stop, progress(total=count, desc=scene_path.stem, unit="frame",
@@ -112,10 +125,12 @@ def run(args) -> int:
     wall = time.perf_counter() - started
 
     simulated = max(result.frames_written - 1, 0) / fps
-    rtf = simulated / wall if wall > 0 else float("inf")
+    solving = wall - result.warm_up_s
+    rtf = simulated / solving if solving > 0 else float("inf")
     if result.reason:
         print(f"clothsim simulate: {result.status}: {result.reason}", file=sys.stderr)
     picked = f", {result.model.substeps} substeps chosen by auto" if choice is not None else ""
     print(f"{out}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
-          f"({rtf:.2f}x real time{picked}), {out.stat().st_size / 1e6:.2f} MB")
+          f"({rtf:.2f}x real time{picked}, after {result.warm_up_s:.2f} s loading the kernels), "
+          f"{out.stat().st_size / 1e6:.2f} MB")
     return EXIT_CODES.get(result.status, 0)

@@ -31,6 +31,7 @@ class RunResult:
     model: object  # the sim.Model that ran
     simulator: Simulator  # its final state, for callers that measure it
     diverged: SimulationDiverged | None = None  # the first bad frame and why, when status is DIVERGED
+    warm_up_s: float = 0.0  # loading (or compiling) the kernels, before frame 0: not in any frame's wall time
 
 
 def versions() -> dict:
@@ -89,6 +90,7 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         substeps = choice.substeps
     model = build_model(scene, substeps)
     simulator = Simulator(model, integrator, **(solver_options or {}))
+    warm_up_s = simulator.warm_up()
     if writer is not None:
         writer.write_header(scene, solver_settings(model, integrator, choice), source, versions(),
                             model.num_width_points, model.num_height_points, model.triangles, model.uvs,
@@ -110,4 +112,4 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
                   f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
     if writer is not None:
         writer.close(status, reason)
-    return RunResult(status, reason, written, model, simulator, diverged)
+    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s)
