@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-AREAS = ["sim", "log", "replay", "render", "integrators", "sweep"]
+AREAS = ["sim", "threads", "log", "replay", "render", "integrators", "sweep", "export"]
 
 
 def machine() -> dict:

@@ -1,8 +1,10 @@
 """What the reader checks in what it reads, so that a malformed log is one line, not a wrong picture later.
 
-The topology is checked once, on open; a frame and its stats when they are read, with a few numpy reductions
-(a 50x50 frame costs microseconds, see bench/export.py). Every failure is a LogContentError whose one line names
-the file, the topic, the frame where there is one, and the field."""
+The topology is checked once, on open; a frame and its stats when they are read, with a few numpy reductions.
+Finiteness is one float64 sum an array: NaN and infinity propagate through it and float32 values cannot
+overflow it, so it is exact, and on a frame fresh from its chunk it costs a fraction of np.isfinite(a).all()
+(bench/export.py measures reading with and without the checks). Every failure is a LogContentError whose one
+line names the file, the topic, the frame where there is one, and the field."""
 from __future__ import annotations
 
 import math
@@ -27,7 +29,7 @@ def _array(path, topic, frame, field, data: bytes, dtype: str, rows: int, cols: 
         _fail(path, topic, frame, field, f"holds {len(data) // 4} values{' and a stray byte' if len(data) % 4 else ''}"
                                          f", expected {rows_name} {rows} x {cols} = {rows * cols}")
     a = np.frombuffer(data, dtype=dtype).reshape(rows, cols)
-    if dtype == "<f4" and not np.isfinite(a).all():
+    if dtype == "<f4" and not math.isfinite(a.sum(dtype=np.float64)):  # exact: float32s cannot overflow it
         bad = int(np.argwhere(~np.isfinite(a))[0][0])
         _fail(path, topic, frame, field, f"holds NaN or infinity (row {bad}: {a[bad].tolist()})")
     return a

@@ -24,11 +24,17 @@ class ChunkSizeError(ValueError):
 
 
 def _decompressed(chunk: Chunk, offset: int) -> Chunk:
-    """The chunk with its records uncompressed, their size checked against the declared one. zstd is streamed,
-    so a false declared size can neither pass unnoticed (the library trusts the frame's own size) nor make us
-    allocate it up front."""
+    """The chunk with its records uncompressed, their size checked against the declared one. A false declared
+    size can neither pass unnoticed (the library trusts the zstd frame's own size) nor make us allocate it: the
+    frame's content size, which zstd checks as it decompresses, must equal it, and a frame without one is
+    streamed."""
     if chunk.compression == "zstd":
-        data = zstandard.ZstdDecompressor().decompressobj().decompress(chunk.data)
+        content_size = zstandard.frame_content_size(chunk.data)
+        if content_size >= 0 and content_size != chunk.uncompressed_size:
+            raise ChunkSizeError(f"chunk at byte {offset} declares {chunk.uncompressed_size} uncompressed bytes "
+                                 f"but its zstd frame holds {content_size}")
+        dctx = zstandard.ZstdDecompressor()
+        data = dctx.decompress(chunk.data) if content_size >= 0 else dctx.decompressobj().decompress(chunk.data)
     elif chunk.compression == "":
         data = chunk.data
     else:  # lz4, which clothsim never writes: the library's own path

@@ -298,11 +298,13 @@ def test_force_never_empties_a_folder_that_is_not_an_export(golden_dir, tmp_path
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
 
 
-@pytest.mark.parametrize("case", ["unknown-format", "damaged", "foreign", "unwritable", "bad-frames"])
+@pytest.mark.parametrize("case", ["unknown-format", "damaged", "foreign", "unwritable", "bad-frames", "usd-suffix"])
 def test_bad_input_is_one_line_and_nothing_is_written(case, golden_dir, tmp_path, run_cli):
     log, fmt, out = golden_dir / "sphere.mcap", "ply", tmp_path / "out"
     if case == "unknown-format":
         fmt = "fbx"
+    elif case == "usd-suffix":
+        fmt = "usd"  # and out has no .usdc/.usda/.usd
     elif case == "damaged":
         data = bytearray(log.read_bytes())
         rng = np.random.default_rng(5)

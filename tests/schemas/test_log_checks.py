@@ -103,6 +103,26 @@ def test_per_frame_checks_fire_on_the_frame_read_too(tmp_path, scene):
         log.frame(2)
 
 
+@pytest.mark.parametrize("value", [np.inf, -np.inf, np.nan])
+def test_any_non_finite_value_is_found(value):
+    from schemas.log.checks import frame_arrays
+    from schemas.messages import WIRE
+    positions = np.ones((16, 3), np.float32)
+    positions[7, 2] = value
+    msg = WIRE["ClothFrame"](frame=1, sim_time=1 / 90, positions=positions.tobytes(), normals=positions.tobytes())
+    with pytest.raises(LogContentError, match=r"frame 1: positions holds NaN or infinity \(row 7: "):
+        frame_arrays("x.mcap", 1, msg, 16, 90.0)
+
+
+def test_huge_finite_values_are_finite():
+    """The check sums in float64, which float32 values cannot overflow."""
+    from schemas.log.checks import frame_arrays
+    from schemas.messages import WIRE
+    big = np.full((16, 3), np.finfo(np.float32).max, np.float32)
+    msg = WIRE["ClothFrame"](frame=1, sim_time=1 / 90, positions=big.tobytes(), normals=(-big).tobytes())
+    assert np.array_equal(frame_arrays("x.mcap", 1, msg, 16, 90.0)[0], big)
+
+
 def test_the_grid_must_match_the_scene(tmp_path, make_scene):
     other = make_scene(cloth={"num_width_points": 5, "num_height_points": SIZE})
     with pytest.raises(LogContentError, match="/cloth/topology: num_width_points is 4, but /scene's cloth has 5"):

@@ -178,3 +178,20 @@ def test_info_reports_a_chunk_whose_declared_size_is_false(simulated, tmp_path, 
 def test_frame_times_of_a_fresh_log_are_the_frame_clock(fresh_v2):
     log = open_log(fresh_v2)
     assert log.frame_times == [frame_time_ns(i, log.frames_per_sec) for i in range(log.frame_count)]
+
+
+@pytest.mark.parametrize("content_size", [True, False])
+def test_a_chunk_size_is_checked_with_or_without_the_zstd_frames_own(content_size):
+    """zstd frames may leave their content size out; then the chunk is streamed and its length compared."""
+    import zstandard
+    from mcap.records import Chunk
+
+    from schemas.log.chunks import ChunkSizeError, _decompressed
+    records = b"\x00" * 1000
+    data = zstandard.ZstdCompressor(write_content_size=content_size).compress(records)
+    chunk = Chunk(compression="zstd", data=data, message_start_time=0, message_end_time=0, uncompressed_crc=0,
+                  uncompressed_size=len(records))
+    assert _decompressed(chunk, 0).data == records
+    chunk.uncompressed_size = 1 << 50  # a petabyte, which must never be allocated
+    with pytest.raises(ChunkSizeError, match="declares 1125899906842624 uncompressed bytes"):
+        _decompressed(chunk, 0)

@@ -9,8 +9,9 @@ pipeline/cli/export.py.
   geometry.py  the colliders' shapes, shared by the formats
   output.py    the temporary name beside the destination, renamed at the end; --force
 
-Each format module has SUFFIX (a file's suffix, or "" for a folder of numbered files) and
-`write(log, frames, path, tick)`, which reads frames only through `read_frame` and calls tick() after each."""
+Each format module has SUFFIX (a file's suffix, or "" for a folder of numbered files), check_available(),
+optionally check_out(path), and `write(log, frames, path, tick)`, which reads frames only through
+`read_frame` and calls tick() after each."""
 from __future__ import annotations
 
 import importlib
@@ -61,6 +62,8 @@ def export_log(log, fmt: str, out: Path | None, frames: range, force: bool = Fal
     out = Path(out) if out is not None else default_out(log.path, fmt)
     if out.resolve() == log.path.resolve():
         raise UserError(f"--out {out}: is the log being exported")
+    if hasattr(module, "check_out"):
+        module.check_out(out)
     started = time.perf_counter()
     with Output(out, folder=not module.SUFFIX, force=force) as target, \
             progress(total=len(frames), desc=f"{log.path.stem} -> {fmt}", unit="frame", disable=quiet) as bar:

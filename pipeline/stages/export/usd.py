@@ -15,6 +15,7 @@ from pipeline.errors import UserError
 from pipeline.stages.export.geometry import plane_quad
 
 SUFFIX = ".usdc"
+SUFFIXES = (".usdc", ".usda", ".usd")  # .usd is binary too
 CLOTH_COLOR = (0.8, 0.25, 0.2)
 COLLIDER_COLOR = (0.6, 0.6, 0.65)
 
@@ -25,6 +26,11 @@ def check_available() -> None:
     except ImportError:
         raise UserError("--format usd needs Pixar's usd-core: pip install 'clothsim[usd]' "
                         "(or pip install usd-core)") from None
+
+
+def check_out(path) -> None:
+    if path.suffix not in SUFFIXES:
+        raise UserError(f"--out {path}: a USD file ends in {', '.join(SUFFIXES)} (the suffix picks binary or text)")
 
 
 def write(log, frames: range, path, tick) -> None:
