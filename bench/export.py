@@ -1,6 +1,6 @@
 """Export speed and size: the reference sphere scene (50x50, 271 frames = 3 simulated seconds) exported to each
 format, frames/s (best of 3, the whole stage: opening the output, reading and checking the log, writing) and MB
-per simulated second. Beside it, what the reader's checks cost: reading every frame with and without them."""
+per simulated second. Beside it, what the reader's per-frame checks cost against the time to read a frame."""
 from __future__ import annotations
 
 import importlib.util
@@ -44,20 +44,31 @@ def _unchecked_frame_arrays(path, index, msg, n, fps):
 
 
 def _check_overhead(path: Path, frames: int, repeats: int) -> dict:
-    """Reading every frame (decompress, parse, arrays) with the checks, and with them swapped for bare
-    np.frombuffer, interleaved so load changes hit both alike."""
-    from schemas.log import checks
-    checked, bare = [], []
-    original = checks.frame_arrays
-    for _ in range(repeats):
-        checked.append(_best(lambda: _read_all(path), 1))
-        checks.frame_arrays = _unchecked_frame_arrays
-        try:
-            bare.append(_best(lambda: _read_all(path), 1))
-        finally:
-            checks.frame_arrays = original
-    return {"read_frames_per_sec_checked": frames / min(checked), "read_frames_per_sec_unchecked": frames / min(bare),
-            "check_overhead_fraction": min(checked) / min(bare) - 1.0}
+    """What the per-frame checks cost: checks.frame_arrays against bare np.frombuffer over every frame's
+    message (parsed once, beforehand), best of many passes, beside the time to read a frame (decompress,
+    parse, check) so the share is known. Two numbers near a microsecond are compared this way because whole
+    reads vary more than that from run to run on a shared machine."""
+    from schemas.log import TOPIC_FRAME, checks, open_log
+    from schemas.messages import WIRE
+    log = open_log(path)
+    n, fps = log.topology.num_vertices, log.frames_per_sec
+    msgs = [WIRE["ClothFrame"].FromString(data) for ref in log._chunks
+            for (topic, _), data in sorted(log._chunk_messages(ref).items()) if topic == TOPIC_FRAME]
+    msgs.sort(key=lambda m: m.frame)
+
+    def checked():
+        for i, m in enumerate(msgs):
+            checks.frame_arrays(path, i, m, n, fps)
+
+    def bare():
+        for i, m in enumerate(msgs):
+            _unchecked_frame_arrays(path, i, m, n, fps)
+
+    passes = 20 * repeats
+    check_s = max(0.0, _best(checked, passes) - _best(bare, passes)) / len(msgs)
+    read_s = _best(lambda: _read_all(path), repeats) / frames
+    return {"check_us_per_frame": check_s * 1e6, "read_us_per_frame": read_s * 1e6,
+            "read_frames_per_sec": 1 / read_s, "check_fraction_of_read": check_s / read_s}
 
 
 def run(quick: bool = False) -> dict:
@@ -85,8 +96,7 @@ def run(quick: bool = False) -> dict:
         if not quick:
             result["reader_checks"] = _check_overhead(log_path, frames, repeats)
             r = result["reader_checks"]
-            print(f"reading every frame: {r['read_frames_per_sec_checked']:.0f} frames/s with the checks, "
-                  f"{r['read_frames_per_sec_unchecked']:.0f} without (overhead "
-                  f"{100 * r['check_overhead_fraction']:.1f}%)")
+            print(f"reading a frame: {r['read_us_per_frame']:.0f} us ({r['read_frames_per_sec']:.0f} frames/s), "
+                  f"of which the checks {r['check_us_per_frame']:.1f} us ({100 * r['check_fraction_of_read']:.1f}%)")
     print(f"log: {result['log_mb_per_simulated_second']:.2f} MB per simulated second")
     return result
