@@ -64,7 +64,10 @@ class Simulator:
         name, options = self._recipe
         spare = Simulator(self.model, name, **options)
         spare.advance(PROBING_FRAME)
-        spare._frame(1, 0.0)
+        try:
+            spare._frame(1, 0.0)
+        except SimulationDiverged:  # the kernels are loaded; the run itself finds and reports the divergence
+            pass
         return time.perf_counter() - started
 
     def substep(self) -> None:

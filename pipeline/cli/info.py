@@ -35,6 +35,8 @@ def run(args) -> int:
           f"self-collision {solver.get('self_collision')}, springs {', '.join(solver.get('enabled_springs', []))}")
     print(f"  frames    {d['frames']} at {d['frames_per_sec']:g} fps, t = 0 .. {d['time_span'][1]:.3f} s")
     print(f"  run       {status}" + (f": {reason}" if reason else ""))
+    if d["warm_up_s"] is not None:
+        print(f"  kernels   loaded in {d['warm_up_s']:.2f} s before frame 0, kept out of every frame's wall time")
     print("  versions  " + ", ".join(f"{k} {v}" for k, v in d["versions"].items()))
     for w in d["warnings"]:
         print(f"  warning   {w}")

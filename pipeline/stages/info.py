@@ -14,4 +14,5 @@ def describe(log) -> dict:
         "state": ("finalised" if log.finalised else "recovered") + (", damaged" if any(
             "corrupt" in w for w in log.warnings) else ""),
         "run": log.run, "warnings": log.warnings,
+        "warm_up_s": float(log.run["warm_up_s"]) if log.run.get("warm_up_s") else None,
     }

@@ -111,5 +111,5 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         reason = (f"{exc}; the log keeps frames 0..{exc.frame - 1}. Use more substeps "
                   f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
     if writer is not None:
-        writer.close(status, reason)
+        writer.close(status, reason, warm_up_s)
     return RunResult(status, reason, written, model, simulator, diverged, warm_up_s)

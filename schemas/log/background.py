@@ -59,11 +59,11 @@ class BackgroundLogWriter:
         self._put("write_frame", frame, sim_time, np.array(positions, dtype="<f4"), np.array(normals, dtype="<f4"),
                   dict(stats))
 
-    def close(self, status: str = "complete", reason: str = "") -> None:
+    def close(self, status: str = "complete", reason: str = "", warm_up_s: float | None = None) -> None:
         """Write what is queued, the run record and the summary; waits for the disk. A second call does nothing."""
         if self.closed:
             return
-        self._put("close", status, reason)
+        self._put("close", status, reason, warm_up_s)
         self.closed = True
         self._thread.join()
         if self._error is not None:

@@ -56,7 +56,7 @@ class LogReader:
     frame_times: list  # log_time of each frame, in frame order
     finalised: bool  # footer and summary present
     recovered: bool  # read by scanning, the summary was missing or unreadable
-    run: dict  # the clothsim.run metadata: status, frames, reason ({} if missing)
+    run: dict  # the clothsim.run metadata: status, frames, reason, warm_up_s where written ({} if missing)
     warnings: list = field(default_factory=list)
     size_bytes: int = 0
     _chunks: list = field(default_factory=list, repr=False)

@@ -68,13 +68,17 @@ class LogWriter:
         self.frames_written += 1
         self._stream.flush()  # a completed chunk reaches the disk at once, for a killed run to keep it
 
-    def close(self, status: str = "complete", reason: str = "") -> None:
-        """Write the run record and the summary; a second call does nothing."""
+    def close(self, status: str = "complete", reason: str = "", warm_up_s: float | None = None) -> None:
+        """Write the run record and the summary; a second call does nothing. warm_up_s: the seconds spent loading
+        (or compiling) the kernels before frame 0, kept out of every frame's wall_time."""
         if self.closed:
             return
         self.closed = True
-        self._mcap.add_metadata(RUN_METADATA, {"status": status, "frames": str(self.frames_written),
-                                               "reason": reason, "schema_version": str(SCHEMA_VERSION)})
+        record = {"status": status, "frames": str(self.frames_written), "reason": reason,
+                  "schema_version": str(SCHEMA_VERSION)}
+        if warm_up_s is not None:
+            record["warm_up_s"] = f"{warm_up_s:.6f}"
+        self._mcap.add_metadata(RUN_METADATA, record)
         self._mcap.finish()
         self._stream.flush()
 
