@@ -18,7 +18,8 @@ CONFIRM_SUBSTEPS = 4  # a winning probe is run again, this long, before the choi
 SEGMENT_SUBSTEPS = 10  # the chosen loop, timed: each kernel call costs some 50 us of dispatch
 FIRST_INTERVAL = 4  # frames between probes after a flip
 MAX_INTERVAL = 128  # ... and at most, while the choice holds (1.4 s of a 90 fps run)
-MARGIN = 0.95  # the other loop must be this much faster per substep to take over: a tie keeps the choice
+THREADS_MARGIN = 0.9  # threads run only while they take under 0.9x one thread's time per substep: a near
+# tie goes to one thread, whose speed a busy machine hurts far less
 
 
 class ThreadChoice:
@@ -51,9 +52,9 @@ class ThreadChoice:
     def record(self, threaded: bool, substeps: int, seconds: float) -> None:
         """A segment's timing: the estimate of its loop, and the choice for the next segment."""
         self.per_substep[threaded] = seconds / substeps
-        other = self.per_substep[not self.threaded]
-        mine = self.per_substep[self.threaded]
-        faster = other is not None and mine is not None and other < MARGIN * mine
+        threads, one = self.per_substep[True], self.per_substep[False]
+        timed = threads is not None and one is not None
+        faster = timed and (threads < THREADS_MARGIN * one) != self.threaded  # the loop not in use is better
         if self._probing == "baseline":
             self._probing = "probe"
         elif self._probing == "probe":
