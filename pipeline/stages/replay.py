@@ -1,6 +1,7 @@
 """Stage 2: a log on rerun's timeline: an .rrd file, a spawned viewer or a running one (`replay_log`).
 
-Frames stream from the log a batch at a time (memory stays flat whatever the log's length). A log that is only
+Frames stream from the log a batch at a time (memory stays flat whatever the log's length), after a cheap first
+pass over a sample of them that finds the box the cloth sweeps, which the 3D view is framed on. A log that is only
 partly readable is replayed as far as it can be read, and the command says which frames it skipped.
 """
 from __future__ import annotations
@@ -17,7 +18,7 @@ import rerun as rr
 
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
-from pipeline.stages.rerun_blueprint import default_blueprint
+from pipeline.stages.rerun_blueprint import default_blueprint, view_bounds
 from pipeline.stages.rerun_entities import log_static, send_frames
 from schemas.log import LogContentError, LogError
 
@@ -107,11 +108,11 @@ def _stream(log, chosen: range, sinks: list, quiet: bool):
             if reason:
                 skipped.append((index, reason))
                 continue
-            if not replayed and not pending:  # the first readable frame places the camera and the planes
-                center = frame.positions.mean(axis=0)
-                rec.set_sinks(*sinks, default_blueprint=default_blueprint(tuple(float(c) for c in center)))
+            if not replayed and not pending:  # the first readable frame: the layout and the static scene
+                bounds = view_bounds(log, chosen) or (frame.positions.min(axis=0), frame.positions.max(axis=0))
+                rec.set_sinks(*sinks, default_blueprint=default_blueprint(bounds))
                 rec.send_recording_name(log.path.stem)
-                log_static(rec, log, center)
+                log_static(rec, log, (np.asarray(bounds[0]) + bounds[1]) / 2)
             pending.append((index, frame, stats))
             if len(pending) == batch:
                 _send(rec, log, pending, pinned, replayed)

@@ -1,24 +1,75 @@
-"""The default rerun layout for a replayed log: the 3D scene on the left, one plot per solver figure on the right,
-so a newcomer sees the cloth moving and its energy and contacts without arranging anything."""
+"""The default rerun layout for a replayed log: the 3D scene on the left, framed on the cloth over the whole run;
+on the right the scene text (in view, not behind a tab) over one plot per solver figure, their time axes linked,
+so a newcomer sees the cloth moving and its energy and contacts without arranging anything.
+
+The framing needs the box the cloth sweeps before the first frame is sent (the blueprint goes with the sinks),
+while frames stream in batches: `view_bounds` reads an even sample of the chosen frames first, a cheap pass."""
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import rerun.blueprint as rrb
 
 from pipeline.stages.rerun_entities import PLOTS, SCENE_DOCUMENT, WORLD
 
+BOUNDS_SAMPLE = 48  # frames read to find the box the cloth sweeps: the motion is smooth, the margin covers the rest
+VIEW_FOV_Y = math.radians(45.0)  # narrower than rerun's own, so that the framing holds for a wide or tall view
+VIEW_DIRECTION = np.array([1.4, 1.2, 2.0]) / np.linalg.norm([1.4, 1.2, 2.0])  # front, a little above and right
+MARGIN = 1.15
 
-def default_blueprint(look_target=(0.5, 0.5, 0.5)) -> rrb.Blueprint:
-    # the cloth spans [0, 1] on its two axes: look at it from the front, a little above, far enough to see it whole
-    tx, ty, tz = look_target
-    eye = rrb.EyeControls3D(position=(tx + 1.4, ty + 1.2, tz + 2.0), look_target=(tx, ty, tz), eye_up=(0, 1, 0))
-    scene = rrb.Tabs(
-        rrb.Spatial3DView(origin=WORLD, name="cloth", eye_controls=eye),
-        rrb.TextDocumentView(origin=SCENE_DOCUMENT, name="scene and solver"),
-        active_tab=0,
-    )
-    plots = rrb.Vertical(*[rrb.TimeSeriesView(origin=origin, name=title) for title, origin in PLOTS])
+
+def sample(frames, count: int = BOUNDS_SAMPLE) -> list:
+    """Up to `count` frames evenly spread over `frames`, the first and last included."""
+    frames = list(frames)
+    if len(frames) <= count:
+        return frames
+    picks = np.linspace(0, len(frames) - 1, count).round().astype(int)
+    return [frames[i] for i in sorted(set(picks))]
+
+
+def view_bounds(log, frames) -> tuple | None:
+    """(lower, upper) of the cloth over a sample of `frames` and of the scene's spheres and, for each plane, the
+    point of it under the cloth; None when no sampled frame reads (the replay then says why)."""
+    lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
+    for index in sample(frames):
+        try:
+            positions = log.frame(index).positions
+        except Exception:  # unreadable here is reported by the replay itself, frame by frame
+            continue
+        lower, upper = np.minimum(lower, positions.min(axis=0)), np.maximum(upper, positions.max(axis=0))
+    if not np.all(np.isfinite(lower)):
+        return None
+    for sphere in log.scene.get("sphere") or []:
+        origin, radius = np.asarray(sphere["origin"], dtype=np.float64), float(sphere["radius"])
+        lower, upper = np.minimum(lower, origin - radius), np.maximum(upper, origin + radius)
+    centre = (lower + upper) / 2
+    for plane in log.scene.get("plane") or []:
+        n = np.asarray(plane["normal"], dtype=np.float64)
+        n /= np.linalg.norm(n)
+        foot = centre - np.dot(centre - np.asarray(plane["point"], dtype=np.float64), n) * n
+        lower, upper = np.minimum(lower, foot), np.maximum(upper, foot)
+    return lower, upper
+
+
+def eye_for(lower, upper) -> rrb.EyeControls3D:
+    """A camera looking at the box's centre from VIEW_DIRECTION, far enough that its bounding sphere fits."""
+    lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+    centre = (lower + upper) / 2
+    radius = max(float(np.linalg.norm(upper - lower)) / 2, 0.05)
+    distance = MARGIN * radius / math.sin(VIEW_FOV_Y / 2)
+    return rrb.EyeControls3D(position=tuple(float(v) for v in centre + distance * VIEW_DIRECTION),
+                             look_target=tuple(float(v) for v in centre), eye_up=(0, 1, 0))
+
+
+def default_blueprint(bounds=((0.0, 0.0, 0.0), (1.0, 1.0, 1.0)), plots=PLOTS) -> rrb.Blueprint:
+    scene = rrb.Spatial3DView(origin=WORLD, name="cloth", eye_controls=eye_for(*bounds))
+    linked = rrb.TimeAxis(link=rrb.components.LinkAxis.LinkToGlobal)  # every plot shows the same frames
+    charts = [rrb.TimeSeriesView(origin=origin, name=title, axis_x=linked) for title, origin in plots]
+    side = rrb.Vertical(rrb.TextDocumentView(origin=SCENE_DOCUMENT, name="scene and solver"), *charts,
+                        row_shares=[2.2] + [1] * len(charts))
     return rrb.Blueprint(
-        rrb.Horizontal(scene, plots, column_shares=[3, 2]),
+        rrb.Horizontal(scene, side, column_shares=[3, 2]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.TimePanel(state="expanded"),

@@ -32,6 +32,7 @@ CLOTH_COLOR = (70, 130, 220)
 COLLIDER_COLOR = (170, 170, 170)
 PINNED_COLOR = (230, 60, 40)
 PLANE_HALF_SIZE = 1.0  # twice the cloth's unit width, so the cloth lands well inside it
+STRETCH = 1.1  # Provot's limit: how long a spring may get
 
 
 def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
@@ -45,11 +46,13 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
         rec.log(PINNED, rr.Points3D.from_fields(radii=0.012, colors=PINNED_COLOR), static=True)
     spheres = log.scene.get("sphere") or []
     if spheres:
-        rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in spheres], radii=[s["radius"] for s in spheres],
+        inset = collider_inset(log)
+        rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in spheres],
+                                         radii=[max(s["radius"] - inset, 0.5 * s["radius"]) for s in spheres],
                                          colors=COLLIDER_COLOR, fill_mode="solid"), static=True)
     planes = log.scene.get("plane") or []
     if planes:
-        vertices, normals, triangles = plane_quads(planes, cloth_center)
+        vertices, normals, triangles = plane_quads(planes, cloth_center, collider_inset(log))
         rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
                                   albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
     for field, path in STAT_SERIES.items():
@@ -57,15 +60,29 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
     rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
-def plane_quads(planes: list, center: np.ndarray):
-    """One square per plane, centred under the cloth (the plane's point may be anywhere on it), wound so its
-    face normal is the plane's normal."""
+def collider_inset(log) -> float:
+    """How far spheres are drawn inside and planes below their true surface, so the cloth resting on them
+    covers them whole: the cloth's triangles are chords between masses that sit on the surface, and a sphere
+    drawn at its true radius pokes through their middles as specks (z-fighting). The inset is the depth of a
+    stretched triangle's middle below the smallest sphere (its diagonal's sag) with a 20 % margin, and at least
+    0.5 % of the cloth's size."""
+    cloth = log.scene["cloth"]
+    nw, nh = log.topology.num_width_points, log.topology.num_height_points
+    diagonal = STRETCH * float(np.hypot(cloth["width"] / max(nw - 1, 1), cloth["height"] / max(nh - 1, 1)))
+    radii = [float(s["radius"]) for s in log.scene.get("sphere") or [] if s["radius"] > 0]
+    sag = diagonal ** 2 / (8 * min(radii)) if radii else 0.0
+    return max(1.2 * sag, 0.005 * max(cloth["width"], cloth["height"]))
+
+
+def plane_quads(planes: list, center: np.ndarray, inset: float = 0.0):
+    """One square per plane, centred under the cloth (the plane's point may be anywhere on it) and `inset`
+    below it, wound so its face normal is the plane's normal."""
     vertices, normals, triangles = [], [], []
     for i, plane in enumerate(planes):
         n = np.asarray(plane["normal"], dtype=np.float64)
         n /= np.linalg.norm(n)
         point = np.asarray(plane["point"], dtype=np.float64)
-        c = center - np.dot(center - point, n) * n
+        c = center - np.dot(center - point, n) * n - inset * n
         helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
         u = np.cross(n, helper)
         u /= np.linalg.norm(u)
@@ -80,13 +97,21 @@ def plane_quads(planes: list, center: np.ndarray):
 def scene_markdown(log) -> str:
     run = log.run or {}
     state = "recovered from an unfinished log" if log.recovered else "finalised"
+    cloth, solver = log.scene["cloth"], log.solver
+    colliders = [f"{len(log.scene.get(k) or [])} {k}{'s' if len(log.scene.get(k) or []) != 1 else ''}"
+                 for k in ("sphere", "plane")]
     lines = [f"# {log.path.name}", "",
              f"- source: `{log.source}`",
-             f"- frames: {log.frame_count} at {log.frames_per_sec:g} frames/s ({log.duration:.3f} s simulated)",
              f"- cloth: {log.topology.num_width_points} x {log.topology.num_height_points} masses, "
-             f"{len(log.topology.pinned)} pinned",
+             f"{cloth['width']:g} x {cloth['height']:g} m, ks {cloth['ks']:g} N/m, density {cloth['density']:g}, "
+             f"damping {cloth['damping']:g} %, {len(log.topology.pinned)} pinned; {', '.join(colliders)}",
+             f"- solver: {solver.get('integrator', '?')}, {solver.get('substeps', '?')} substeps a frame, "
+             f"self-collision {solver.get('self_collision', '?')}",
+             f"- frames: {log.frame_count} at {log.frames_per_sec:g} frames/s ({log.duration:.3f} s simulated)",
              f"- log: {state}; run status: {run.get('status', 'unknown')}"
-             + (f" ({run['reason']})" if run.get("reason") else ""),
+             + (f" ({run['reason']})" if run.get("reason") else "")
+             + (f"; kernels loaded in {float(run['warm_up_s']):.2f} s before frame 0 (not in any frame's wall time)"
+                if run.get("warm_up_s") else ""),
              "- versions: " + ", ".join(f"{k} {v}" for k, v in log.versions.items() if v)]
     lines += [f"- warning: {w}" for w in log.warnings]
     lines += ["", "## Scene", "```json", json.dumps(log.scene, indent=2, sort_keys=True), "```",

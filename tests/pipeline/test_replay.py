@@ -185,7 +185,8 @@ def test_colliders_come_from_the_scene(replayed):
     sphere = log.scene["sphere"][0]
     static = recording.static(SPHERES)
     np.testing.assert_allclose(_numpy(static["Ellipsoids3D:centers"]), sphere["origin"])
-    np.testing.assert_allclose(_numpy(static["Ellipsoids3D:half_sizes"]), [sphere["radius"]] * 3)
+    drawn = _numpy(static["Ellipsoids3D:half_sizes"])  # a little inside, so the cloth on it covers it whole
+    assert np.all(drawn == drawn[0]) and 0.95 * sphere["radius"] < drawn[0] < sphere["radius"]
 
     log, recording, _ = replayed("plane")
     plane = log.scene["plane"][0]
@@ -193,7 +194,8 @@ def test_colliders_come_from_the_scene(replayed):
     vertices = _numpy(static["Mesh3D:vertex_positions"]).reshape(-1, 3)
     normals = _numpy(static["Mesh3D:vertex_normals"]).reshape(-1, 3)
     np.testing.assert_allclose(normals, [plane["normal"]] * 4, atol=1e-6)
-    np.testing.assert_allclose((vertices - plane["point"]) @ np.asarray(plane["normal"]), 0, atol=1e-6)
+    below = (vertices - plane["point"]) @ np.asarray(plane["normal"])  # drawn just under the cloth lying on it
+    assert np.allclose(below, below[0], atol=1e-6) and -0.01 < below[0] < -0.001
     a, b, c = vertices[_numpy(static["Mesh3D:triangle_indices"])[:3]]
     assert np.dot(np.cross(b - a, c - a), plane["normal"]) > 0  # the lit side faces the cloth
 
