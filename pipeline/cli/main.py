@@ -14,6 +14,7 @@ from pipeline.errors import EXIT_BAD_INPUT, EXIT_FAILURE, EXIT_INTERRUPTED, User
 COMMANDS = {
     "simulate": ("pipeline.cli.simulate", "run a scene and write its frames to an MCAP log"),
     "info": ("pipeline.cli.info", "print what a log holds"),
+    "compare": ("pipeline.cli.compare", "compare two logs frame by frame: exit 0 within a tolerance, 1 beyond it"),
     "replay": ("pipeline.cli.replay", "put a log on rerun's timeline (.rrd file or a live viewer)"),
     "render": ("pipeline.cli.render", "re-shade a log's frames headlessly: PNGs, a video, a contact sheet"),
     "study": ("pipeline.cli.study", "measure the integrators' error against cost and where they go unstable"),
