@@ -185,8 +185,36 @@ def test_frames_recovered_after_sigkill_are_the_solvers(killed_log, reference_sc
     log = open_log(killed_log)
     expected = Simulator(build_model(reference_scene("pinned2"))).frames(log.frame_count)
     for frame in expected:
-        if frame.index == log.frame_count - 1:
-            assert np.array_equal(log.frame(frame.index).positions, frame.positions.astype(np.float32))
+        assert np.array_equal(log.frame(frame.index).positions, frame.positions.astype(np.float32)), frame.index
+
+
+WIDE = ["--set", "cloth.num_width_points=96", "--set", "cloth.num_height_points=96",
+        "--set", "cloth.pinned=[[0, 0], [95, 0]]", "--set", "simulation.self_collision=false"]
+
+
+@pytest.fixture
+def killed_while_writing(_staged, tmp_path_factory, repo):
+    """A 96x96 run (220 kB frames: the writer thread compresses a chunk every few frames) SIGKILLed as soon
+    as its first chunk of frames is on the disk, with the writer thread busy on the next ones."""
+    def stage():
+        out = tmp_path_factory.mktemp("killed-writing") / "killed.mcap"
+        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "simulate", "pinned2", "--frames", "100000",
+                                 "--out", str(out), "--quiet", *WIDE], cwd=repo, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        _wait_for_frames(out, 1)
+        proc.kill()
+        proc.wait(timeout=60)
+        return out
+    return _once(_staged, "killed-writing", stage)
+
+
+def test_a_run_killed_mid_write_keeps_every_complete_frame(killed_while_writing, reference_scene):
+    log = open_log(killed_while_writing)
+    assert log.recovered and log.frame_count >= 1
+    overrides = [o for o in WIDE if o != "--set"]
+    expected = Simulator(build_model(reference_scene("pinned2", *overrides))).frames(log.frame_count)
+    for frame in expected:  # frames 0..k in order, each the solver's to the last bit of float32
+        assert np.array_equal(log.frame(frame.index).positions, frame.positions.astype(np.float32)), frame.index
 
 
 def test_info_says_a_killed_log_was_recovered(killed_log, run_cli):
