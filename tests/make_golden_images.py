@@ -77,9 +77,17 @@ def golden_renderer(ctx=None):
     return renderer
 
 
+def golden_shading():
+    """The uniforms the images were drawn with, spelled out: the reference's (render.renderer.ShadingSettings'
+    defaults), bump and displacement at normal scaling 2 and height scaling 0.1, not `clothsim render`'s
+    write-up defaults (100 and 0.03), so a change of either default never moves these images."""
+    from render.renderer import ShadingSettings
+    return ShadingSettings(normal_scaling=2.0, height_scaling=0.1)
+
+
 def golden_images(renderer) -> dict:
     from render.renderer import SHADERS
-    return {shader: renderer.draw(shader, golden_camera()) for shader in SHADERS}
+    return {shader: renderer.draw(shader, golden_camera(), golden_shading()) for shader in SHADERS}
 
 
 def main() -> int:

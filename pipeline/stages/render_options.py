@@ -12,6 +12,9 @@ from render.camera import DEFAULT_FOV_Y, VIEWS
 from render.renderer import PHONG_PARTS, SHADERS, SPRING_KINDS
 
 DEFAULT_SIZE = "800x600"
+# bump and displacement as in the write-up's images: at the reference's 2 and 0.1, bump is hard to tell from phong
+# (0.12 of a grey level apart on average on pinned2's frame 30), and 0.1 m displacement swells a 1 m cloth
+NORMAL_SCALING, HEIGHT_SCALING = 100.0, 0.03
 
 
 def add_render_arguments(p: argparse.ArgumentParser) -> None:
@@ -48,7 +51,8 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     camera.add_argument("--fov", type=float, default=DEFAULT_FOV_Y, metavar="DEG",
                         help=f"vertical field of view (default {DEFAULT_FOV_Y:g})")
 
-    look = p.add_argument_group("shading (uniform defaults are the reference's)")
+    look = p.add_argument_group("shading (uniform defaults are the reference's, but for bump and displacement's "
+                                "scalings: the write-up's, whose images all use 100 and 0.03)")
     look.add_argument("--springs", metavar="KINDS",
                       help=f"wireframe: spring kinds to draw, from {', '.join(SPRING_KINDS)} "
                            "(default: the kinds the log's solver enabled)")
@@ -61,8 +65,11 @@ def add_render_arguments(p: argparse.ArgumentParser) -> None:
     look.add_argument("--kd", type=float, default=1.0, help="diffuse coefficient (default 1.0)")
     look.add_argument("--ks", type=float, default=0.6, help="specular coefficient (default 0.6)")
     look.add_argument("--shininess", type=float, default=80.0, help="specular exponent p (default 80)")
-    look.add_argument("--normal-scaling", type=float, default=2.0, help="u_normal_scaling k_n (default 2)")
-    look.add_argument("--height-scaling", type=float, default=0.1, help="u_height_scaling k_h (default 0.1)")
+    look.add_argument("--normal-scaling", type=float, default=NORMAL_SCALING,
+                      help=f"u_normal_scaling k_n of bump (default {NORMAL_SCALING:g}; the reference's is 2)")
+    look.add_argument("--height-scaling", type=float, default=HEIGHT_SCALING,
+                      help=f"u_height_scaling k_h of bump and displacement (default {HEIGHT_SCALING:g}; the "
+                           "reference's is 0.1)")
     look.add_argument("--background", metavar="R,G,B", help="clear colour (default 0.25,0.25,0.25)")
     look.add_argument("--uniform", action="append", default=[], metavar="NAME=V[,V...]",
                       help="set any uniform by name, last, e.g. --uniform u_shininess=20")

@@ -203,3 +203,32 @@ def test_no_egl_is_one_line_naming_the_packages(tmp_path, monkeypatch):
     with pytest.raises(UserError) as info:
         clothsim_render(PINNED2, "--frames", "0", "--size", "32x24", "--out", tmp_path, "--quiet")
     assert "apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri" in str(info.value) and info.value.code == 1
+
+
+@pytest.mark.gl
+def test_bump_at_the_default_scalings_shows_the_height_map_and_flat_regions_stay_phong(tmp_path):
+    """The draped sphere cloth (frame 74) under a height map that is flat where u < 0.5 and bricks beyond.
+    Threshold: the golden images call two pictures the same when no more than 0.5 % of pixels differ by over 8
+    levels; in the brick region bump must differ from phong by over 8 levels on at least 20 % of the pixels and
+    by over 4 levels on average. Measured: 30 % and 16.8 at the defaults (100, 0.03); 8.3 % and 2.1 at the
+    reference's 2 and 0.1, where the bump and phong panels of a sheet looked the same (with cobblestone, 1.6 % and
+    1.4 against 58 % and 17.6). Where the height map is flat the normal is not tilted: bump is phong to within a
+    level on all but 1 % of those pixels (measured: every one)."""
+    from PIL import Image
+
+    from render.textures import brick_height
+    side = 256
+    u = np.arange(side) / (side - 1)
+    heights = np.where(u < 0.5, 0.5, brick_height(side)) * 255
+    Image.fromarray(heights.astype(np.uint8)).save(tmp_path / "height.png")
+    regions = np.tile(np.where(u < 0.45, 0, np.where(u > 0.55, 255, 128)), (side, 1)).astype(np.uint8)
+    Image.fromarray(regions).convert("RGB").save(tmp_path / "regions.png")
+    assert clothsim_render(SPHERE, "--shader", "phong,bump,texture", "--frames", "74", "--size", "320x240", "--fit",
+                           "--texture", tmp_path / "regions.png", "--height-map", tmp_path / "height.png",
+                           "--out", tmp_path / "r", "--quiet") == 0
+    phong, bump, where = (png(tmp_path / "r" / s / "frame_00074.png").astype(int) for s in ("phong", "bump", "texture"))
+    gap = np.abs(bump - phong).max(axis=-1)
+    bricks, flat = np.all(where >= 250, axis=-1), np.all(where <= 5, axis=-1)
+    assert bricks.sum() > 1000 and flat.sum() > 1000  # both regions are well in view
+    assert np.mean(gap[bricks] > 8) > 0.20 and gap[bricks].mean() > 4, (np.mean(gap[bricks] > 8), gap[bricks].mean())
+    assert np.mean(gap[flat] <= 1) > 0.99, np.mean(gap[flat] <= 1)
