@@ -97,6 +97,7 @@ def test_usd_winding_faces_the_way_the_logged_normals_do(exported, sphere):
 def test_usd_spheres_and_planes(exported, sphere, golden_dir, tmp_path):
     from pxr import Gf, Usd, UsdGeom
     stage = Usd.Stage.Open(str(exported["usd"]))
+    assert stage.GetPrimAtPath("/World/Colliders").GetTypeName() == "Xform"  # untyped, Blender drops its axis turn
     ball, spec = UsdGeom.Sphere(stage.GetPrimAtPath("/World/Colliders/sphere_0")), sphere.scene["sphere"][0]
     assert ball.GetRadiusAttr().Get() == pytest.approx(spec["radius"])
     moved = ball.ComputeLocalToWorldTransform(Usd.TimeCode.Default()).Transform(Gf.Vec3d(0, 0, 0))
@@ -141,6 +142,12 @@ def test_blender_imports_the_usd_and_frame_k_is_log_frame_k(exported, sphere):
         mesh.vertices.foreach_get("co", local)
         evaluated.to_mesh_clear()
         assert np.allclose(local.reshape(-1, 3), sphere.frame(k).positions, atol=1e-6), k
+    # the collider lands where the cloth's frame says it is (an untyped parent prim once left it unrotated)
+    ball = next(o for o in scene.objects if o.name.startswith("sphere_0"))
+    in_cloth_frame = cloth.matrix_world.inverted() @ ball.matrix_world.translation
+    assert np.allclose(tuple(in_cloth_frame), sphere.scene["sphere"][0]["origin"], atol=1e-6)
+    import mathutils
+    assert np.allclose(tuple(cloth.matrix_world.to_3x3() @ mathutils.Vector((0, 1, 0))), (0, 0, 1), atol=1e-6)
 
 
 # --- OBJ and PLY ------------------------------------------------------------------------------------------
