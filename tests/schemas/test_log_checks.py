@@ -21,7 +21,7 @@ def _grid_triangles(n: int) -> np.ndarray:
     return np.array(tris, dtype=np.uint32)
 
 
-def write_log(path, scene, *, triangles=None, uvs=None, order=None, frame_edit=None):
+def write_log(path, scene, *, triangles=None, uvs=None, order=None, frame_edit=None, stats_edit=None):
     """A 4x4 cloth, 6 frames; `order` the frame numbers in the order written, `frame_edit(i, pos, nrm, t)`
     returns what frame i really gets."""
     n = SIZE * SIZE
@@ -36,7 +36,7 @@ def write_log(path, scene, *, triangles=None, uvs=None, order=None, frame_edit=N
             t = i / 90
             if frame_edit is not None:
                 positions, normals, t = frame_edit(i, positions, normals, t)
-            writer.write_frame(i, t, positions, normals, STATS)
+            writer.write_frame(i, t, positions, normals, STATS if stats_edit is None else stats_edit(i, dict(STATS)))
     return path
 
 
@@ -127,6 +127,19 @@ def test_the_grid_must_match_the_scene(tmp_path, make_scene):
     other = make_scene(cloth={"num_width_points": 5, "num_height_points": SIZE})
     with pytest.raises(LogContentError, match="/cloth/topology: num_width_points is 4, but /scene's cloth has 5"):
         open_log(write_log(tmp_path / "grid.mcap", other))
+
+
+def _nan_energy(i, stats):
+    return {**stats, "kinetic_energy": float("nan")} if i == 3 else stats
+
+
+def test_stats_are_checked_too(tmp_path, scene, run_cli):
+    path = write_log(tmp_path / "stats.mcap", scene, stats_edit=_nan_energy)
+    with pytest.raises(LogContentError, match="/solver/stats frame 3: kinetic_energy is nan"):
+        open_log(path).stats(3)
+    result = run_cli("export", str(path), "--format", "foxglove", "--out", str(tmp_path / "fg.mcap"), "--quiet")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1, result.stderr
+    assert "/solver/stats frame 3: kinetic_energy is nan" in result.stderr and not (tmp_path / "fg.mcap").exists()
 
 
 COMMANDS = {

@@ -18,7 +18,7 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
 from pipeline.stages.export import protowire
-from pipeline.stages.export.frames import read_frame
+from pipeline.stages.export.frames import read_frame, read_stats
 from pipeline.stages.export.geometry import plane_half_size, plane_rotation
 from schemas import foxglove, messages
 from schemas.log import frame_time_ns
@@ -117,7 +117,8 @@ def write(log, frames: range, path, tick) -> None:
         for index in frames:
             frame, ns = read_frame(log, index), frame_time_ns(index, fps)
             add(TOPIC_MESH, ns, mesh_update(ns, frame.positions, head, indices))
-            add("/solver/stats", ns, messages.SolverStats(**log.stats(index)).SerializeToString(deterministic=True))
+            stats = messages.SolverStats(**read_stats(log, index))
+            add("/solver/stats", ns, stats.SerializeToString(deterministic=True))
             tick()
         mcap.add_metadata("clothsim.export", {"log": str(log.path), "source": log.source,
                                               "frames": f"{frames.start}:{frames.stop}:{frames.step}"})

@@ -34,8 +34,17 @@ def select_frames(spec: str | None, frame_count: int, path: Path) -> range:
 def read_frame(log, index: int):
     """Frame `index`, or a one-line UserError: a log that breaks the contract (exit 2) or a frame that cannot be
     read (exit 2: an export with a hole in it is not written at all)."""
+    return _read(log.frame, log, index)
+
+
+def read_stats(log, index: int) -> dict:
+    """The solver stats of frame `index`, with read_frame's errors."""
+    return _read(log.stats, log, index)
+
+
+def _read(read, log, index: int):
     try:
-        return log.frame(index)
+        return read(index)
     except Exception as exc:
         malformed(exc)
         detail = (str(exc).splitlines() or [""])[0]
