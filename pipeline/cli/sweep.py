@@ -36,7 +36,9 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--frame", type=int, help="the frame shown and measured (default 90, or the preset's)")
     p.add_argument("--frames", type=int, metavar="N", help="frames to simulate (default FRAME + 1)")
     p.add_argument("--shader", help="render shader of the tiles (default normal)")
-    p.add_argument("--view", help="camera preset of the tiles: front, top, side, bottom (default front)")
+    p.add_argument("--view", help="camera preset of the tiles: front, top, side, bottom (default: a preset's own; "
+                                  "for a scene, framed on the cloth from 30 degrees above, --fit --camera-phi 60, "
+                                  "unless a view or camera option is given)")
     p.add_argument("--size", metavar="WxH", help="tile size (default 320x240)")
     p.add_argument("--render-arg", action="append", default=[], metavar="OPTION", dest="render_args",
                    help="pass an option to clothsim render for every tile, e.g. --render-arg=--fit")

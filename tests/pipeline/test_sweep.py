@@ -57,6 +57,20 @@ def test_combinations_in_order_and_render_axes_share_a_log():
     assert variants[0].scene["cloth"]["ks"] == 500
 
 
+def test_an_ad_hoc_sweep_frames_the_cloth_unless_a_view_or_camera_is_given():
+    from pipeline.experiments.sweep.plan import tile_args
+    framed = build_sweep("pinned2", ["cloth.ks=500,5000"])
+    assert "--fit" in tile_args(framed, expand(framed)[0])
+    for told in (build_sweep("pinned2", ["cloth.ks=500"], view="top"),
+                 build_sweep("pinned2", ["cloth.ks=500"], render_args=["--camera-phi", "60"]),
+                 build_sweep("pinned2", ["cloth.ks=500"], render_args=["--camera-distance=3"]),
+                 build_sweep("pinned2", ["cloth.ks=500", "render.view=top,side"])):
+        assert "--fit" not in tile_args(told, expand(told)[0])
+    for name in preset_names():  # the write-up presets keep their own look
+        preset = build_sweep(name)
+        assert "--fit" not in tile_args(preset, expand(preset)[0]), name
+
+
 def test_scene_hash_is_the_scene_content():
     from schemas.scene import load_scene
     default = load_scene("pinned2")[0]
@@ -131,6 +145,8 @@ def test_local_sweep_writes_logs_tiles_table_and_sheet(local_sweep):
     pixels = [np.asarray(Image.open(t).convert("RGB")) for t in tiles]
     assert all(p.shape == (72, 96, 3) for p in pixels)
     assert all((p != p[0, 0]).any(axis=2).mean() > 0.05 for p in pixels)  # the cloth is in the picture
+    for drawn in ((p != p[0, 0]).any(axis=2) for p in pixels):  # framed (--fit): not cut off at an edge
+        assert not (drawn[0].any() or drawn[-1].any() or drawn[:, 0].any() or drawn[:, -1].any())
     sheet = Image.open(out / "sheet.png")
     assert sheet.width > 2 * 96 and sheet.height > 2 * 72  # two by two, captions under the tiles
 

@@ -241,10 +241,26 @@ def build_sweep(target: str, cli_vary=(), cli_set=(), frame=None, frames=None, s
         raise UserError(f"--frame: must be a frame number >= 0, got {frame!r}")
     if not isinstance(frames, int) or frames <= frame:
         raise UserError(f"--frames: must be more than --frame {frame}, got {frames!r}")
+    render_args = list(extra) + list(render_args)
+    if preset_path is None and view is None and not aims_camera(render_args, axes):
+        render_args += AD_HOC_CAMERA
     return Sweep(name=name, scene=scene, fixed=fixed + list(cli_set), axes=axes, frame=frame, frames=frames,
                  shader=shader or data.get("shader", DEFAULT_SHADER), view=view or data.get("view", DEFAULT_VIEW),
-                 size=size or data.get("size", DEFAULT_SIZE), render_args=list(extra) + list(render_args),
+                 size=size or data.get("size", DEFAULT_SIZE), render_args=render_args,
                  description=data.get("description", ""))
+
+
+CAMERA_OPTIONS = ("--fit", "--view", "--camera-theta", "--camera-phi", "--camera-distance", "--camera-target")
+# An ad-hoc sweep's tiles, unless a view or camera is given: the reference camera, aimed at the flat start, cuts
+# the falling cloth off at the top edge, and a level one sees a flat cloth edge-on. Framed on the cloth (as the
+# demo renders are) from 30 degrees above, as the write-up presets look.
+AD_HOC_CAMERA = ["--fit", "--camera-phi", "60"]
+
+
+def aims_camera(render_args: list, axes: list) -> bool:
+    """Whether the render options or a varied render key already say where the camera goes."""
+    given = [a.split("=")[0] for a in render_args] + [render_option(k) for a in axes for k in a.keys if a.is_render]
+    return any(option in CAMERA_OPTIONS for option in given)
 
 
 # --- the variants ------------------------------------------------------------------------------------------
