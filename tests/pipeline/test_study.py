@@ -1,11 +1,13 @@
 """A tiny `clothsim study` (2 integrators x 2 substep counts on an 8x8 cloth) and a tiny ablation, end to end
 through worker processes; and the Pareto front."""
 import csv
+import json
 import math
 
 import pytest
 
 from pipeline.cli.main import main
+from pipeline.experiments.study.plan import USER_REFERENCE_SUBSTEPS, USER_SUBSTEPS
 from pipeline.experiments.study.score import pareto_front
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -88,3 +90,48 @@ def test_bad_arguments(tmp_path, capsys):
     assert "--cases: unknown case 'nope'" in capsys.readouterr().err
     assert main(["study", "--out", str(tmp_path), "--integrators", "rk4"]) == 2
     assert main(["study", "--out", str(tmp_path), "--substeps", "a,b"]) == 2
+
+
+def _scene_file(tmp_path, make_scene, friction: float):
+    """A scene file the project has never seen: an 8x8 cloth falling onto a sphere above a plane."""
+    scene = make_scene(sphere=[{"origin": [0.5, 0.6, 0.5], "radius": 0.3, "friction": friction}],
+                       plane=[{"point": [0, 0.2, 0], "normal": [0, 1, 0], "friction": friction}],
+                       simulation={"simulation_steps": 6})
+    path = tmp_path / f"drape_{friction:g}.json"
+    path.write_text(json.dumps(scene))
+    return path
+
+
+TINY = ["--quiet", "--integrators", "verlet,xpbd", "--duration", "0.5", "--workers", "2"]
+
+
+def test_a_users_scene_gets_every_row_the_charts_and_a_ready_set_line(tmp_path, make_scene, capsys):
+    scene = _scene_file(tmp_path, make_scene, friction=0.0)
+    assert main(["study", str(scene), "--out", str(tmp_path / "out"), *TINY]) == 0  # the default substeps
+    rows = read_rows(tmp_path / "out" / "results.csv")
+    study = {(r["integrator"], int(r["substeps"])) for r in rows if r["section"] == "study"}
+    assert study == {(i, n) for i in ("verlet", "xpbd") for n in (*USER_SUBSTEPS, 6)}  # and the scene's own 6
+    reference = next(r for r in rows if r["section"] == "reference")
+    assert int(reference["substeps"]) == USER_REFERENCE_SUBSTEPS
+    assert {r["case"] for r in rows} == {"drape_0"} and not any(r["section"] == "stability" for r in rows)
+    for name in ("error_vs_cost.png", "stability_strip.png"):
+        assert (tmp_path / "out" / name).read_bytes().startswith(PNG)
+    out = capsys.readouterr().out
+    assert "converged" in out and "NOT" not in out
+    line = next(line for line in out.splitlines() if line.startswith("  under 1 % of its size:"))
+    assert f"clothsim simulate {scene} --set simulation.integrator=" in line
+    assert "--set simulation.simulation_steps=" in line
+
+
+def test_a_scene_with_friction_is_flagged_with_its_step_halving_change(tmp_path, make_scene, capsys):
+    scene = _scene_file(tmp_path, make_scene, friction=0.5)
+    assert main(["study", str(scene), "--out", str(tmp_path / "out"), *TINY, "--substeps", "4",
+                 "--reference-substeps", "64"]) == 0
+    rows = read_rows(tmp_path / "out" / "results.csv")
+    change = float(next(r for r in rows if r["section"] == "reference-check")["max_error"])
+    assert change > 0.0005  # friction applied once per substep: the reference moves with its step
+    out = capsys.readouterr().out
+    assert f"does NOT converge: halving its step moves it by {change * 100:.3g} % of the cloth's size" in out
+    assert "contact with friction" in out
+    assert "under 0.1 % of its size: not resolved" in out  # not silently given a winner
+    assert "| drape_0.5 | 0.001 | not resolved |" in (tmp_path / "out" / "summary.md").read_text()

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.experiments.study.plan import COMPARISON, SCENE_SETTING, grid_overrides
-from pipeline.experiments.study.score import pareto_front, reference_change
+from pipeline.experiments.study.score import converged, pareto_front, reference_change
 
 
 def critical_substeps(ks_values, points) -> list:
@@ -26,7 +26,10 @@ def critical_substeps(ks_values, points) -> list:
 COLOURS = {"verlet": "tab:blue", "xpbd": "tab:orange", "implicit": "tab:green"}
 
 
-def plot_error_vs_cost(results: list, cases: list, integrators: list, path: Path) -> None:
+def plot_error_vs_cost(results: list, cases: list, integrators: list, path: Path, settings: dict | None = None) -> None:
+    """settings: case -> (integrator, substeps) marked as the scene's own setting (default: the reference's
+    verlet at 30 for every case); a case whose reference does not converge is titled so, and the errors it
+    cannot resolve are shaded."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.ticker
@@ -50,24 +53,31 @@ def plot_error_vs_cost(results: list, cases: list, integrators: list, path: Path
             ax.step([p[0] for p in front], [p[1] for p in front], where="post", color="k", lw=1, ls="--",
                     label="Pareto front")
             ax.plot([p[0] for p in front], [p[1] for p in front], "o", mfc="none", mec="k", ms=9)
-        setting = [r for r in good if r["integrator"] == "verlet" and r["substeps"] == SCENE_SETTING[0]]
-        for r in setting:
-            ax.plot(r["cpu_per_sim_second"], r["max_error"], "*", color="red", ms=14, zorder=5,
-                    label="reference setting (verlet, 30)")
+        own = ("verlet", SCENE_SETTING[0]) if settings is None else settings.get(case)
+        if own is not None:
+            for r in (r for r in good if r["integrator"] == own[0] and r["substeps"] == own[1]):
+                ax.plot(r["cpu_per_sim_second"], r["max_error"], "*", color="red", ms=14, zorder=5,
+                        label=f"{'the scene' if settings else 'reference'}'s setting ({own[0]}, {own[1]})")
         floor = reference_change(results, case)
         if floor is not None and floor > 0:
             ax.axhline(floor, color="grey", lw=1, ls=":", label="reference's own change at half its step")
+        ax.set_title(case)
         diverged = sorted({(r["integrator"], r["substeps"]) for r in runs if r["diverged"]})
         if diverged:
             text = "diverged: " + ", ".join(f"{i}@{n}" for i, n in diverged)
             ax.text(0.02, 0.02, text, transform=ax.transAxes, fontsize=7, color="firebrick", wrap=True)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        if not converged(floor):  # said on the chart, not left to be read off it
+            low, high = ax.get_ylim()
+            ax.axhspan(low, 2 * floor, color="grey", alpha=0.18, label="not resolved: the reference is off")
+            ax.set_ylim(low, max(high, 4 * floor))
+            ax.set_title(f"{case}: reference NOT converged\n(halving its step moves it {floor * 100:.2g} % of the size)",
+                         color="firebrick", fontsize=10)
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_title(case)
         ax.set_xlabel("CPU seconds (one core) per simulated second")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].set_ylabel("max vertex error at t = 1 s / cloth width")
+    axes[0][0].set_ylabel("max vertex error at the end / cloth size")
     axes[0][0].legend(fontsize=8, loc="upper right")
     fig.suptitle("Error against cost (numbers: substeps per frame)")
     fig.tight_layout()
@@ -111,3 +121,51 @@ def plot_stability(results: list, integrators: list, ks_values: list, substeps: 
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def plot_stability_strip(results: list, cases: list, integrators: list, substeps: list, path: Path,
+                         scenes: dict) -> None:
+    """A user's scene at its own stiffness: per case and integrator, which substep counts ran and which
+    diverged (the study's own runs), with verlet's predicted explicit limit for the case's scene (`scenes`:
+    case -> the scene as studied)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.ticker
+    import matplotlib.pyplot as plt
+
+    rows = [(case, integrator) for case in cases for integrator in integrators]
+    fig, ax = plt.subplots(figsize=(7.5, 0.9 + 0.42 * len(rows)))
+    for y, (case, integrator) in enumerate(rows):
+        runs = [r for r in results if r["section"] == "study" and r["case"] == case and r["integrator"] == integrator]
+        for diverged, style in ((False, dict(marker="o", color="tab:green")),
+                                (True, dict(marker="x", color="tab:red", ms=8, mew=2))):
+            xs = [r["substeps"] for r in runs if bool(r["diverged"]) == diverged]
+            ax.plot(xs, [y] * len(xs), ls="none", label=("diverged" if diverged else "stable") if y == 0 else None,
+                    **style)
+        limit = predicted_limit(scenes[case])
+        if limit is not None and integrator == "verlet":
+            ax.plot([limit, limit], [y - 0.35, y + 0.35], "k--", lw=1,
+                    label="predicted explicit limit" if y == rows.index((case, "verlet")) and case == cases[0] else None)
+    ax.set_yticks(range(len(rows)), [f"{c}: {i}" for c, i in rows], fontsize=8)
+    ax.set_ylim(len(rows) - 0.5, -0.5)
+    ax.set_xscale("log")
+    ax.set_xlim(min(substeps) / 1.5, max(substeps) * 1.5)
+    ax.set_xticks(substeps)
+    ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+    ax.tick_params(axis="x", labelsize=7)
+    ax.set_xlabel("substeps per frame")
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title("Stability at the scene's own stiffness (the study's runs, no stretch limit)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def predicted_limit(scene: dict) -> float:
+    """The fewest stable verlet substeps per frame that sim.stability predicts for a scene."""
+    from sim import build_model
+    from sim.stability import critical_step
+    model = build_model(scene, 1)
+    return 1.0 / model.frames_per_sec / critical_step(model)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import csv
 import math
+import shlex
 from pathlib import Path
 
 from pipeline.experiments.study.plan import COLUMNS
-from pipeline.experiments.study.score import reference_change, winners
+from pipeline.experiments.study.score import converged, reference_change, winners
 
 
 def write_csv(results: list, path: Path) -> None:
@@ -34,20 +35,22 @@ def read_results(path: Path) -> list:
 
 
 def summary_markdown(results: list, cases: list) -> str:
-    lines = ["| case | tolerance (max error / width) | cheapest | substeps | CPU s per sim s | max error |",
+    lines = ["| case | tolerance (max error / size) | cheapest | substeps | CPU s per sim s | max error |",
              "|---|---|---|---|---|---|"]
-    for case, tolerance, best in winners(results, cases):
+    for case, tolerance, best, is_resolved in winners(results, cases):
         if best is None:
-            lines.append(f"| {case} | {tolerance:g} | none | | | |")
+            lines.append(f"| {case} | {tolerance:g} | {'none' if is_resolved else 'not resolved'} | | | |")
         else:
             lines.append(f"| {case} | {tolerance:g} | {best['integrator']} | {best['substeps']} | "
                          f"{best['cpu_per_sim_second']:.3g} | {best['max_error']:.2g} |")
-    lines += ["", "| case | reference | its change when its step is halved (max / width) |", "|---|---|---|"]
+    lines += ["", "| case | reference | its change when its step is halved (max / size) | converged |",
+              "|---|---|---|---|"]
     for case in cases:
         ref = next(r for r in results if r["section"] == "reference" and r["case"] == case)
         change = reference_change(results, case)
         check = "n/a" if change is None else f"{change:.2g}"
-        lines.append(f"| {case} | {ref['integrator']} at {ref['substeps']} substeps | {check} |")
+        lines.append(f"| {case} | {ref['integrator']} at {ref['substeps']} substeps | {check} | "
+                     f"{'yes' if converged(change) else 'no'} |")
     lines += ["", "| case | integrator | substeps | CPU s per sim s | wall s per sim s | max error | rms error | "
               "max strain | energy drift | diverged |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in sorted((r for r in results if r["section"] == "study"),
@@ -75,3 +78,68 @@ def write_ablation(rows: list, csv_path: Path, markdown_path: Path) -> str:
     table = "\n".join(lines) + "\n"
     markdown_path.write_text(table)
     return table
+
+
+def _set_line(scene: str, run: dict) -> str:
+    return (f"clothsim simulate {shlex.quote(scene)} --set simulation.integrator={run['integrator']} "
+            f"--set simulation.simulation_steps={run['substeps']}")
+
+
+def _as_good(results: list, case: str, scene: str, spread: float) -> str:
+    """For a reference that does not converge: the cheapest run the study cannot tell from it."""
+    runs = [r for r in results if r["section"] == "study" and r["case"] == case and not r["diverged"]
+            and r["max_error"] <= spread]
+    if not runs:
+        return "    and no run is within the reference's own spread of it"
+    best = min(runs, key=lambda r: r["cpu_per_sim_second"])
+    return (f"    the cheapest run the study cannot tell from its reference (error {_percent(best['max_error'])} <= "
+            f"{_percent(spread)}): {best['integrator']} at {best['substeps']} substeps, "
+            f"{best['cpu_per_sim_second']:.3g} CPU-s per simulated s:  {_set_line(scene, best)}")
+
+
+def _percent(fraction: float) -> str:
+    return f"{fraction * 100:.3g} %"
+
+
+def recommendations(results: list, cases: list, scenes: dict, data: dict) -> str:
+    """What `clothsim study SCENE` prints: per scene, whether its reference converged (and if not, how far it
+    moves when its step is halved), and the cheapest setting under each tolerance as a ready --set line.
+    scenes: case -> the scene's file or name; data: case -> the scene as studied."""
+    lines = []
+    for case in cases:
+        scene = scenes[case]
+        ref = next(r for r in results if r["section"] == "reference" and r["case"] == case)
+        change = reference_change(results, case)
+        head = f"{case} ({scene}): reference {ref['integrator']} at {ref['substeps']} substeps a frame"
+        if ref["diverged"]:
+            lines.append(f"{head} diverged at frame {ref['diverged_frame']}: nothing can be scored; try "
+                         f"--reference-substeps {2 * ref['substeps']}")
+            continue
+        if change is None:
+            lines.append(f"{head}; its step-halving check did not run or diverged: errors taken on trust")
+        elif converged(change):
+            lines.append(f"{head}, converged: halving its step moves it by {_percent(change)} of the cloth's size")
+        else:
+            friction = any(c.get("friction", 0) > 0 for c in data[case]["sphere"] + data[case]["plane"])
+            lines.append(f"{head} does NOT converge: halving its step moves it by {_percent(change)} of the "
+                         f"cloth's size" + (" (contact with friction acts once per substep)" if friction else "")
+                         + f"; errors under about {_percent(2 * change)} are not resolved")
+        for _, tolerance, best, is_resolved in winners(results, [case]):
+            under = f"  under {_percent(tolerance)} of its size:"
+            if not is_resolved:
+                lines.append(f"{under} not resolved (the reference itself is off by about {_percent(2 * change)})")
+            elif best is None:
+                lines.append(f"{under} no run of the study gets there" + (
+                    f" with the reference's own {_percent(2 * change)} added" if change and not converged(change)
+                    else " (more --substeps?)"))
+                if change and not converged(change):
+                    lines.append(_as_good(results, case, scene, 2 * change))
+            else:
+                lines.append(f"{under} {best['integrator']} at {best['substeps']} substeps "
+                             f"({best['cpu_per_sim_second']:.3g} CPU-s per simulated s, error "
+                             f"{_percent(best['max_error'])}"
+                             + (f" + the reference's {_percent(2 * change)}" if change and not converged(change) else "")
+                             + f"):  {_set_line(scene, best)}")
+    lines.append("(measured with self-collision and the stretch limit off, as the study compares integrators on "
+                 "one continuous model: see docs/study.md)")
+    return "\n".join(lines) + "\n"

@@ -10,7 +10,8 @@ from pipeline.experiments.study.plan import ABLATION_PARTS, TOLERANCES
 
 
 def score(results: list) -> list:
-    """Errors against each case's reference solution; energy drift in units of the cloth's weight x width."""
+    """Errors against each case's reference solution, as fractions of the cloth's size (its larger side);
+    energy drift in units of the cloth's weight x width."""
     references = {r["case"]: r for r in results if r["section"] == "reference"}
     for r in results:
         r["rms_error"] = r["max_error"] = r["energy_drift"] = math.nan
@@ -18,8 +19,8 @@ def score(results: list) -> list:
         if ref is None or r["diverged"] or ref["diverged"]:
             continue
         distance = np.linalg.norm(r["positions"] - ref["positions"], axis=1)
-        r["rms_error"] = float(np.sqrt((distance ** 2).mean())) / r["width"]
-        r["max_error"] = float(distance.max()) / r["width"]
+        r["rms_error"] = float(np.sqrt((distance ** 2).mean())) / r["size"]
+        r["max_error"] = float(distance.max()) / r["size"]
         r["energy_drift"] = (r["energy"] - ref["energy"]) / r["weight_scale"]
     return results
 
@@ -34,15 +35,32 @@ def pareto_front(points: list) -> list:
     return front
 
 
+def resolved(change, tolerance: float) -> bool:
+    """Whether errors under `tolerance` can be told apart, given the reference's own change when its step is
+    halved: a reference converging at first order (friction applied once per substep) is itself off by about
+    twice that change, so a tolerance needs more than that; an unchecked reference (None) is taken on trust."""
+    return change is None or 2 * change < tolerance
+
+
+def converged(change) -> bool:
+    """The reference resolves every tolerance the study reports."""
+    return resolved(change, min(TOLERANCES))
+
+
 def winners(results: list, cases: list) -> list:
-    """Per case and tolerance: the cheapest run whose max error is under it."""
+    """Per case and tolerance: (case, tolerance, the cheapest run whose max error is under it or None,
+    whether the tolerance is resolved at all: if not, no run is named). A run's error counts with the
+    reference's own (about twice its step-halving change) added: the distance to the true solution is at most
+    the sum."""
     rows = []
     for case in cases:
         runs = [r for r in results if r["section"] == "study" and r["case"] == case and not r["diverged"]]
+        change = reference_change(results, case)
+        margin = 0.0 if change is None else 2 * change
         for tolerance in TOLERANCES:
-            ok = [r for r in runs if r["max_error"] <= tolerance]
+            ok = [r for r in runs if r["max_error"] + margin <= tolerance] if resolved(change, tolerance) else []
             best = min(ok, key=lambda r: r["cpu_per_sim_second"]) if ok else None
-            rows.append((case, tolerance, best))
+            rows.append((case, tolerance, best, resolved(change, tolerance)))
     return rows
 
 

@@ -2,12 +2,14 @@
 and where the cloth ends up. Never raises on divergence: that is a result."""
 from __future__ import annotations
 
+import copy
 import math
 import time
 
 
 def run_task(task: dict) -> dict:
-    """task: scene, overrides, integrator, substeps, duration, stretch_limit, drop_objects (see plan.py)."""
+    """task: scene (or scene_data, the scene loaded already), overrides, integrator, substeps, duration,
+    stretch_limit, drop_objects (see plan.py)."""
     import numba
     import numpy as np
     numba.set_num_threads(1)  # this thread's solves on one core: its CPU time is then the run's cost
@@ -16,7 +18,7 @@ def run_task(task: dict) -> dict:
     from sim import build_model
     from sim.energy import total_energy
 
-    scene, _ = load_scene(task["scene"], task["overrides"])
+    scene = copy.deepcopy(task["scene_data"]) if "scene_data" in task else load_scene(task["scene"], task["overrides"])[0]
     if task.get("drop_objects"):
         scene["sphere"], scene["plane"] = [], []
     options = {"stretch_limit": task.get("stretch_limit", True)}
@@ -24,7 +26,7 @@ def run_task(task: dict) -> dict:
     frames = int(round(task["duration"] * model.frames_per_sec)) + 1
     result = {**task, "substeps": model.substeps, "dt": model.dt, "ks": float(scene["cloth"]["ks"]),
               "grid": model.num_width_points, "diverged": False, "diverged_frame": "", "reason": "",
-              "max_strain": 0.0, "width": model.width,
+              "max_strain": 0.0, "size": max(model.width, model.height),
               "weight_scale": model.mass * model.num_masses * float(np.linalg.norm(model.gravity)) * model.width}
     clock = {}
 
