@@ -8,6 +8,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from pipeline.errors import EXIT_FAILURE, UserError
+from pipeline.stages import frames
 from pipeline.stages.logs import open_log_for
 from pipeline.stages.replay import DEFAULT_VIEWER_URL, replay_log
 
@@ -33,22 +34,7 @@ def register(sub, help_line: str) -> None:
 
 
 def select_frames(spec: str | None, frame_count: int, path: Path) -> range:
-    everything = range(frame_count)
-    if spec is None:
-        return everything
-    match = re.fullmatch(r"\s*(-?\d+)?\s*(?::\s*(-?\d+)?\s*(?::\s*(\d+)?\s*)?)?", spec)
-    if not match or not spec.strip():
-        raise UserError(f"--frames {spec!r}: expected A:B, A:B:STEP or N (frame numbers)")
-    start, stop, step = (None if g is None else int(g) for g in match.groups())
-    if ":" not in spec:  # a single frame
-        stop = None if start == -1 else start + 1
-    if step == 0:
-        raise UserError(f"--frames {spec!r}: STEP must be at least 1")
-    chosen = everything[slice(start, stop, step)]
-    if not chosen:
-        raise UserError(f"--frames {spec!r}: selects no frame of {path}, which has {frame_count} "
-                        f"(0..{frame_count - 1})")
-    return chosen
+    return frames.select_frames(spec, frame_count, f"{path}, which has {frame_count}")
 
 
 def viewer_url(address: str) -> str:

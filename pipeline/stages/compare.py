@@ -9,7 +9,6 @@ one-line UserError (exit 2); `Comparison.within` says whether every compared fra
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -17,6 +16,7 @@ from typing import Callable
 import numpy as np
 
 from pipeline.errors import UserError
+from pipeline.stages import frames
 from schemas.log import STATS_FIELDS, LogContentError
 
 DEFAULT_TOLERANCE_M = 1e-5  # the golden logs' tolerance: float32 positions hold ~1e-7 m at this scale
@@ -115,21 +115,8 @@ def differences(a: dict, b: dict) -> list:
 
 
 def select_frames(spec: str | None, count: int) -> range:
-    """--frames A:B[:STEP] or N over the common frames (a Python slice; negatives count from the end)."""
-    if spec is None:
-        return range(count)
-    match = re.fullmatch(r"\s*(-?\d+)?\s*(?::\s*(-?\d+)?\s*(?::\s*(\d+)?\s*)?)?", spec)
-    if not match or not spec.strip():
-        raise UserError(f"--frames {spec!r}: expected A:B, A:B:STEP or N (frame numbers)")
-    start, stop, step = (None if g is None else int(g) for g in match.groups())
-    if ":" not in spec:
-        stop = None if start == -1 else start + 1
-    if step == 0:
-        raise UserError(f"--frames {spec!r}: STEP must be at least 1")
-    chosen = range(count)[slice(start, stop, step)]
-    if not chosen:
-        raise UserError(f"--frames {spec!r}: selects none of the {count} common frames (0..{count - 1})")
-    return chosen
+    """--frames over the common frames (pipeline.stages.frames)."""
+    return frames.select_frames(spec, count, f"the {count} common frames")
 
 
 def _read(log, index: int):

@@ -2,33 +2,18 @@
 read stops the export with one line, and nothing is written."""
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from pipeline.errors import UserError
+from pipeline.stages import frames
 from pipeline.stages.logs import malformed
 
 
 def select_frames(spec: str | None, frame_count: int, path: Path) -> range:
-    """--frames as a Python slice of the log's frames: A:B, A:B:STEP, or a single N (negatives from the end)."""
-    everything = range(frame_count)
+    """--frames over the log's frames (pipeline.stages.frames); a log with none is an error."""
     if frame_count == 0:
         raise UserError(f"{path}: the log holds no frames")
-    if spec is None:
-        return everything
-    match = re.fullmatch(r"\s*(-?\d+)?\s*(?::\s*(-?\d+)?\s*(?::\s*(\d+)?\s*)?)?", spec)
-    if not match or not spec.strip():
-        raise UserError(f"--frames {spec!r}: expected A:B, A:B:STEP or N (frame numbers)")
-    start, stop, step = (None if g is None else int(g) for g in match.groups())
-    if ":" not in spec:
-        stop = None if start == -1 else start + 1
-    if step == 0:
-        raise UserError(f"--frames {spec!r}: STEP must be at least 1")
-    chosen = everything[slice(start, stop, step)]
-    if not chosen:
-        raise UserError(f"--frames {spec!r}: selects no frame of {path}, which has {frame_count} "
-                        f"(0..{frame_count - 1})")
-    return chosen
+    return frames.select_frames(spec, frame_count, f"{path}, which has {frame_count}")
 
 
 def read_frame(log, index: int):
