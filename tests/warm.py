@@ -9,6 +9,7 @@ import time
 
 from schemas.scene import load_scene
 from sim import Simulator, build_model
+from sim.corrections import Corrections
 from sim.integrators import INTEGRATORS
 
 CASES = (("selfCollision", "true"), ("selfCollision", "neighbours"), ("sphere", "true"), ("pinned2", "false"))
@@ -28,6 +29,9 @@ def warm_kernels() -> float:
                 for _ in simulator.frames(2):
                     pass
                 simulator.substep()
+        corrections = Corrections(model)  # its own entry points, which tests and the bench call directly
+        corrections.self_collide(model.rest_positions.copy())
+        corrections.limit_stretch(model.rest_positions.copy())
     return time.perf_counter() - started
 
 

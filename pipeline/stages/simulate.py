@@ -64,7 +64,7 @@ def solver_settings(model, integrator: str, choice: SubstepChoice | None = None)
     mode = model.self_collision
     solver = {"integrator": integrator, "substeps": model.substeps, "dt": model.dt,
               "frames_per_sec": model.frames_per_sec, "stretch_limit": STRETCH_LIMIT,
-              "self_collision": getattr(mode, "label", mode), "enabled_springs": list(model.enabled_kinds)}
+              "self_collision": mode.label, "enabled_springs": list(model.enabled_kinds)}
     if choice is not None:
         solver["substeps_auto"] = choice.reason
     return solver

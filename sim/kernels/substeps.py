@@ -11,8 +11,9 @@ shares of the hash's buckets for the own-box self-collision) become numba's thre
 and plain loops elsewhere. Every block and share is computed exactly as on one thread, so both give the same
 result. The rest (hash build, "neighbours" self-collision, object collisions, the sequential stretch limit)
 runs on one thread in both. Both entry points release the GIL, so the log's writer thread encodes and
-compresses while a frame's substeps run (schemas.log.BackgroundLogWriter). The parallel entry point is itself the parallel function: a cached function that
-calls a parallel one can crash when loaded from the cache (numba issue 8578), hence inlining, not calls."""
+compresses while a frame's substeps run (schemas.log.BackgroundLogWriter). The parallel entry point is itself
+the parallel function: a cached function that calls a parallel one can crash when loaded from the cache (numba
+issue 8578), hence inlining, not calls."""
 import hashlib
 from pathlib import Path
 from typing import NamedTuple

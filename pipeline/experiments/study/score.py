@@ -99,7 +99,9 @@ def ablation_rows(results: list, scenes: list) -> list:
 
 def has_part(scene_name: str, part: str) -> bool:
     from schemas.scene import load_scene
+    from sim import SelfCollision
     scene, _ = load_scene(scene_name)
-    return {"self-collision": scene["simulation"]["self_collision"] not in (False, "off"),
+    mode = SelfCollision.from_scene(scene["simulation"]["self_collision"])
+    return {"self-collision": mode != SelfCollision.OFF,
             "bending springs": bool(scene["cloth"]["enable_bending"]), "Provot constraint": True,
             "collision objects": bool(scene["sphere"] or scene["plane"])}[part]
