@@ -14,9 +14,10 @@ import rerun.blueprint as rrb
 from pipeline.stages.rerun_entities import PLOTS, SCENE_DOCUMENT, WORLD
 
 BOUNDS_SAMPLE = 48  # frames read to find the box the cloth sweeps: the motion is smooth, the margin covers the rest
-VIEW_FOV_Y = math.radians(45.0)  # narrower than rerun's own, so that the framing holds for a wide or tall view
+VIEW_FOV_Y = math.radians(50.0)  # a little narrower than rerun's own (about 55 degrees), so the box fits
+VIEW_ASPECT = 1.2  # the narrowest the 3D view (3/5 of the window's width) is likely to be, width over height
 VIEW_DIRECTION = np.array([1.4, 1.2, 2.0]) / np.linalg.norm([1.4, 1.2, 2.0])  # front, a little above and right
-MARGIN = 1.15
+MARGIN = 1.1
 
 
 def sample(frames, count: int = BOUNDS_SAMPLE) -> list:
@@ -52,12 +53,26 @@ def view_bounds(log, frames) -> tuple | None:
     return lower, upper
 
 
+def view_distance(lower, upper) -> float:
+    """How far from the box's centre, along VIEW_DIRECTION, every corner of the box is in view (VIEW_FOV_Y
+    high, VIEW_ASPECT times that wide, with MARGIN to spare): tighter than the box's bounding sphere."""
+    lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+    forward = -VIEW_DIRECTION
+    right = np.cross(forward, (0.0, 1.0, 0.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    tan_v = math.tan(VIEW_FOV_Y / 2) / MARGIN
+    tan_h = tan_v * VIEW_ASPECT
+    corners = np.array(np.meshgrid(*zip(lower, upper))).T.reshape(-1, 3) - (lower + upper) / 2
+    x, y, z = corners @ right, corners @ up, corners @ forward  # z: how much farther than the centre
+    return max(float(np.max(np.maximum(np.abs(y) / tan_v, np.abs(x) / tan_h) - z)), 0.1)
+
+
 def eye_for(lower, upper) -> rrb.EyeControls3D:
-    """A camera looking at the box's centre from VIEW_DIRECTION, far enough that its bounding sphere fits."""
+    """A camera looking at the box's centre from VIEW_DIRECTION, as close as keeps the whole box in view."""
     lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
     centre = (lower + upper) / 2
-    radius = max(float(np.linalg.norm(upper - lower)) / 2, 0.05)
-    distance = MARGIN * radius / math.sin(VIEW_FOV_Y / 2)
+    distance = view_distance(lower, upper)
     return rrb.EyeControls3D(position=tuple(float(v) for v in centre + distance * VIEW_DIRECTION),
                              look_target=tuple(float(v) for v in centre), eye_up=(0, 1, 0))
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import rerun.blueprint as rrb
 
-from pipeline.stages.rerun_blueprint import VIEW_FOV_Y, default_blueprint, sample, view_bounds
+from pipeline.stages.rerun_blueprint import VIEW_ASPECT, VIEW_FOV_Y, default_blueprint, sample, view_bounds
 from pipeline.stages.rerun_entities import collider_inset
 from schemas.log import open_log
 
@@ -42,10 +42,18 @@ def test_the_view_holds_every_frame_of_the_run_and_the_sphere(golden_dir):
     assert np.all(points >= lower - slack) and np.all(points <= upper + slack)
     position, target = _eye(default_blueprint((lower, upper)))
     np.testing.assert_allclose(target, (lower + upper) / 2)
-    axis = (target - position) / np.linalg.norm(target - position)
-    for corner in np.array(np.meshgrid(*zip(lower, upper))).T.reshape(-1, 3):  # every corner inside the cone
+    forward = (target - position) / np.linalg.norm(target - position)
+    right = np.cross(forward, (0, 1, 0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    tan_v = math.tan(VIEW_FOV_Y / 2)
+    fits = []
+    for corner in np.array(np.meshgrid(*zip(lower, upper))).T.reshape(-1, 3):  # every corner in the view
         to = corner - position
-        assert math.acos(np.dot(to, axis) / np.linalg.norm(to)) < VIEW_FOV_Y / 2
+        depth = np.dot(to, forward)
+        assert abs(np.dot(to, up)) / depth <= tan_v and abs(np.dot(to, right)) / depth <= tan_v * VIEW_ASPECT
+        fits.append(max(abs(np.dot(to, up)) / depth / tan_v, abs(np.dot(to, right)) / depth / tan_v / VIEW_ASPECT))
+    assert max(fits) > 0.85  # and it fills the view: no farther than it must be
     far = _eye(default_blueprint((lower - 5, upper + 5)))[0]  # a larger box is seen from further away
     assert np.linalg.norm(far - target) > 2 * np.linalg.norm(position - target)
 
