@@ -53,6 +53,10 @@ class DistanceRecording:
         self.rec.set_sinks(rr.FileSink(self.tmp), default_blueprint=default_blueprint(bounds, plots))
         self.rec.send_recording_name(f"{log_b.path.stem} coloured by distance")
         log_static(self.rec, log_b, (np.asarray(bounds[0], float) + bounds[1]) / 2)
+        topology = log_b.topology  # white albedo: it multiplies the vertex colours, which carry the distance
+        self.rec.log(CLOTH, rr.Mesh3D.from_fields(triangle_indices=topology.triangles,
+                                                  vertex_texcoords=topology.uvs, albedo_factor=(255, 255, 255)),
+                     static=True)
         self.rec.log(SCENE_DOCUMENT, rr.TextDocument(
             f"# B = {log_b.path.name}, coloured by its distance from A\n\nThe cloth's colour: its own up to "
             f"1/100 of the tolerance ({tolerance:g} m), yellow at the tolerance, red at 100 times it.\n",
