@@ -14,7 +14,7 @@ from sim.kernels.normals import vertex_normals
 from sim.state import State
 from sim.thread_choice import PROBE_SUBSTEPS
 
-PROBING_FRAME = PROBE_SUBSTEPS + 1  # a first frame this long runs both loops where threads are a choice
+PROBING_FRAME = 1 + 2 * PROBE_SUBSTEPS  # a first frame this long runs both loops where threads are a choice
 
 
 class SimulationDiverged(RuntimeError):

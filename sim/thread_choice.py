@@ -9,8 +9,15 @@ So a frame runs in segments, each timed, and every segment goes to the loop that
 last timed. The loop not in use is timed now and then by a probe of PROBE_SUBSTEPS: probes come every few
 frames at first and grow rarer while the choice holds (the interval doubles up to MAX_INTERVAL frames). A
 probe that wins is confirmed by a second before the choice flips, so one lucky timing costs two short probes,
-not a frame on the wrong loop; a segment that turns slow (load arrived) hands the rest back at once. Both loops
-give the same result bit for bit, so the choice changes the speed only."""
+not a frame on the wrong loop. A segment of the loop in use that turns much slower than the one before it
+(load arrived) calls for a probe at once. The cost of a substep drifts as the cloth folds and collides (0.3 to
+0.6 ms at 50x50 over pinned2's first second), so loops are only ever compared on timings taken back to back.
+
+The threaded loop is timed only once its threads are awake: numba's threads sleep while one thread runs (and
+between frames), and waking them on this 2-vCPU machine cost more than the substeps a probe times (2 threaded
+substeps timed at 6.9 ms on a quiet machine, against 0.4 ms once running), so such a segment is preceded by one
+substep, threaded but not timed. Both loops give the same result bit for bit, so the choice changes the speed
+only."""
 from __future__ import annotations
 
 PROBE_SUBSTEPS = 2  # a probe of the loop not in use (a frame has 30 at the reference's step)
@@ -18,6 +25,7 @@ CONFIRM_SUBSTEPS = 4  # a winning probe is run again, this long, before the choi
 SEGMENT_SUBSTEPS = 10  # the chosen loop, timed: each kernel call costs some 50 us of dispatch
 FIRST_INTERVAL = 4  # frames between probes after a flip
 MAX_INTERVAL = 128  # ... and at most, while the choice holds (1.4 s of a 90 fps run)
+SLOWDOWN = 1.5  # a segment this much slower per substep than the last one of its loop calls for a probe
 THREADS_MARGIN = 0.9  # threads run only while they take under 0.9x one thread's time per substep: a near
 # tie goes to one thread, whose speed a busy machine hurts far less
 
@@ -30,6 +38,8 @@ class ThreadChoice:
         self._countdown = 0  # frames until the next probe: the first frame probes
         self._probing = None  # "baseline" (the loop in use, never timed yet), "probe", "confirm" or None
         self._choice_at_probe = threaded
+        self._awake = False  # the threads ran the last segment: the next threaded one can be timed
+        self._waking = False  # the segment handed out is the untimed substep that wakes them
         self.probes = self.flips = 0
 
     def start_frame(self) -> None:
@@ -38,19 +48,33 @@ class ThreadChoice:
             self._probing, self._choice_at_probe = "baseline" if first else "probe", self.threaded
             self.probes += 1
         self._countdown -= 1
+        self._awake = False
 
-    def next_segment(self, remaining: int) -> tuple[bool, int]:
-        """(threaded?, substeps) of the next segment of a frame with `remaining` substeps left."""
+    def next_segment(self, remaining: int) -> tuple[bool, int, bool]:
+        """(threaded?, substeps, timed?) of the next segment of a frame with `remaining` substeps left: an
+        untimed one wakes the threads."""
+        threaded, substeps = self._planned()
+        self._waking = threaded and not self._awake and remaining > 1
+        if self._waking:
+            return True, 1, False
+        return threaded, min(substeps, remaining), True
+
+    def _planned(self) -> tuple[bool, int]:
         if self._probing == "baseline":
-            return self.threaded, min(PROBE_SUBSTEPS, remaining)
+            return self.threaded, PROBE_SUBSTEPS
         if self._probing == "probe":
-            return not self.threaded, min(PROBE_SUBSTEPS, remaining)
+            return not self.threaded, PROBE_SUBSTEPS
         if self._probing == "confirm":
-            return not self.threaded, min(CONFIRM_SUBSTEPS, remaining)
-        return self.threaded, min(SEGMENT_SUBSTEPS, remaining)
+            return not self.threaded, CONFIRM_SUBSTEPS
+        return self.threaded, SEGMENT_SUBSTEPS
 
     def record(self, threaded: bool, substeps: int, seconds: float) -> None:
         """A segment's timing: the estimate of its loop, and the choice for the next segment."""
+        self._awake = threaded
+        if self._waking:  # not timed: the threads were asleep
+            self._waking = False
+            return
+        before = self.per_substep[threaded]
         self.per_substep[threaded] = seconds / substeps
         threads, one = self.per_substep[True], self.per_substep[False]
         timed = threads is not None and one is not None
@@ -63,8 +87,9 @@ class ThreadChoice:
             self._probing = None
             if faster:
                 self._flip()
-        elif faster:  # the loop in use turned slow: the other takes over at once
-            self._flip()
+        elif before is not None and seconds / substeps > SLOWDOWN * before:  # the loop in use turned slow
+            self._probing = "probe"
+            self.probes += 1
 
     def end_frame(self) -> None:
         """Probes come rarer while the choice holds, often again after it changed."""

@@ -66,7 +66,7 @@ class VerletIntegrator:
         choice, in_scratch, remaining = self.thread_choice, False, count
         choice.start_frame()
         while remaining:
-            threaded, n = choice.next_segment(remaining)
+            threaded, n, _ = choice.next_segment(remaining)
             src, dst = (scratch, state) if in_scratch else (state, scratch)
             started = time.perf_counter()
             in_scratch ^= self._run(verlet_substeps_parallel if threaded else verlet_substeps, n, src, dst)

@@ -12,17 +12,26 @@ from sim.thread_choice import (CONFIRM_SUBSTEPS, FIRST_INTERVAL, PROBE_SUBSTEPS,
 SLOW, FAST = 1e-3, 1e-4  # seconds per substep
 
 
-def run_frame(choice: ThreadChoice, substeps: int, cost) -> list:
-    """One frame through the choice, each loop costing cost[threaded] per substep; the segments it ran."""
+def run_frame(choice: ThreadChoice, substeps: int, cost, wakes: list | None = None) -> list:
+    """One frame through the choice, each loop costing cost[threaded] per substep; the timed segments it ran
+    (the untimed ones that wake the threads go to `wakes`)."""
     segments, remaining = [], substeps
     choice.start_frame()
     while remaining:
-        threaded, n = choice.next_segment(remaining)
+        threaded, n, timed = choice.next_segment(remaining)
         choice.record(threaded, n, cost[threaded] * n)
-        segments.append((threaded, n))
+        (segments if timed else wakes if wakes is not None else []).append((threaded, n))
         remaining -= n
     choice.end_frame()
     return segments
+
+
+def test_threads_are_woken_by_an_untimed_substep_before_they_are_timed():
+    choice, wakes = ThreadChoice(threaded=False), []
+    segments = run_frame(choice, 30, {True: FAST, False: SLOW}, wakes)  # a quiet machine: threads win
+    assert segments[0] == (False, PROBE_SUBSTEPS) and segments[1] == (True, PROBE_SUBSTEPS)
+    assert wakes == [(True, 1)]  # once, before the probe; the confirmation follows the probe awake
+    assert choice.threaded
 
 
 def test_the_first_frame_times_the_other_loop_and_keeps_the_faster():
@@ -63,7 +72,7 @@ class Alternating(ThreadChoice):
 
     def next_segment(self, remaining):
         self.threaded = not self.threaded
-        return self.threaded, min(3, remaining)
+        return self.threaded, min(3, remaining), True
 
 
 @pytest.mark.parametrize("scene_name", ["selfCollision", "sphere"])
