@@ -13,16 +13,17 @@ not a frame on the wrong loop. A segment of the loop in use that turns much slow
 (load arrived) calls for a probe at once. The cost of a substep drifts as the cloth folds and collides (0.3 to
 0.6 ms at 50x50 over pinned2's first second), so loops are only ever compared on timings taken back to back.
 
-The threaded loop is timed only once its threads are awake: numba's threads sleep while one thread runs (and
-between frames), and waking them on this 2-vCPU machine cost more than the substeps a probe times (2 threaded
-substeps timed at 6.9 ms on a quiet machine, against 0.4 ms once running), so such a segment is preceded by one
-substep, threaded but not timed. Both loops give the same result bit for bit, so the choice changes the speed
+A probe times the threaded loop only once its threads are awake: numba's threads sleep while one thread runs
+(and between frames), and waking them on this 2-vCPU machine cost more than the substeps a probe times (2
+threaded substeps timed at 6.9 ms on a quiet machine, against 0.4 ms once running), so such a probe is preceded
+by one substep, threaded but not timed. Both loops give the same result bit for bit, so the choice changes the speed
 only."""
 from __future__ import annotations
 
 PROBE_SUBSTEPS = 2  # a probe of the loop not in use (a frame has 30 at the reference's step)
 CONFIRM_SUBSTEPS = 4  # a winning probe is run again, this long, before the choice flips
-SEGMENT_SUBSTEPS = 10  # the chosen loop, timed: each kernel call costs some 50 us of dispatch
+SEGMENT_SUBSTEPS = 10  # the chosen loop, timed, in segments this long until the choice has held once, then in
+# whole frames: each kernel call costs some 50 us of dispatch, and each restart of the threads more
 FIRST_INTERVAL = 4  # frames between probes after a flip
 MAX_INTERVAL = 128  # ... and at most, while the choice holds (1.4 s of a 90 fps run)
 SLOWDOWN = 1.5  # a segment this much slower per substep than the last one of its loop calls for a probe
@@ -54,7 +55,8 @@ class ThreadChoice:
         """(threaded?, substeps, timed?) of the next segment of a frame with `remaining` substeps left: an
         untimed one wakes the threads."""
         threaded, substeps = self._planned()
-        self._waking = threaded and not self._awake and remaining > 1
+        probing = self._probing is not None
+        self._waking = probing and threaded and not self._awake and remaining > 1
         if self._waking:
             return True, 1, False
         return threaded, min(substeps, remaining), True
@@ -66,7 +68,8 @@ class ThreadChoice:
             return not self.threaded, PROBE_SUBSTEPS
         if self._probing == "confirm":
             return not self.threaded, CONFIRM_SUBSTEPS
-        return self.threaded, SEGMENT_SUBSTEPS
+        settled = self.interval > FIRST_INTERVAL  # the choice held at a probe since it last changed
+        return self.threaded, (1 << 30) if settled else SEGMENT_SUBSTEPS
 
     def record(self, threaded: bool, substeps: int, seconds: float) -> None:
         """A segment's timing: the estimate of its loop, and the choice for the next segment."""
@@ -88,7 +91,8 @@ class ThreadChoice:
             if faster:
                 self._flip()
         elif before is not None and seconds / substeps > SLOWDOWN * before:  # the loop in use turned slow
-            self._probing = "probe"
+            self._probing = "probe"  # now, or at the next frame's start if this one is done
+            self._countdown = min(self._countdown, 0)
             self.probes += 1
 
     def end_frame(self) -> None:

@@ -58,13 +58,14 @@ def test_probes_grow_rarer_while_the_choice_holds():
     assert list(gaps[:3]) == [2 * FIRST_INTERVAL, 4 * FIRST_INTERVAL, 8 * FIRST_INTERVAL]
 
 
-def test_a_loop_that_turns_slow_hands_over_at_once():
+def test_a_loop_that_turns_slow_is_probed_at_once_and_handed_over():
     choice = ThreadChoice(threaded=True)
-    run_frame(choice, 30, {True: FAST, False: SLOW})
-    segments = run_frame(choice, 30, {True: 10 * SLOW, False: SLOW})  # load arrives: threads wait
-    assert segments[0] == (True, SEGMENT_SUBSTEPS) and not choice.threaded  # one segment on the slow loop
-    assert all(not t for t, _ in segments[1:])
-    assert choice.interval == FIRST_INTERVAL
+    run_frame(choice, 30, {True: FAST, False: SLOW})  # the choice holds: whole frames from now on
+    busy = {True: 10 * SLOW, False: SLOW}  # load arrives: threads wait
+    assert run_frame(choice, 30, busy) == [(True, 30)]
+    segments = run_frame(choice, 30, busy)  # the next frame starts with a probe
+    assert segments[:2] == [(False, PROBE_SUBSTEPS), (False, CONFIRM_SUBSTEPS)] and not choice.threaded
+    assert all(not t for t, _ in segments) and choice.interval == FIRST_INTERVAL
 
 
 class Alternating(ThreadChoice):
