@@ -10,7 +10,9 @@ last timed. The loop not in use is timed now and then by a probe of PROBE_SUBSTE
 frames at first and grow rarer while the choice holds (the interval doubles up to MAX_INTERVAL frames). A
 probe that wins is confirmed by a second before the choice flips, so one lucky timing costs two short probes,
 not a frame on the wrong loop. A segment of the loop in use that turns much slower than the one before it
-(load arrived) calls for a probe at once. The cost of a substep drifts as the cloth folds and collides (0.3 to
+(load arrived) calls for a probe at once. While other processes keep all cores but ours busy (as /proc
+shows), the threads are not probed at all: there is no core for them, and timings on such a machine are too
+noisy to trust (a lucky probe now and then sent whole segments to the threads). The cost of a substep drifts as the cloth folds and collides (0.3 to
 0.6 ms at 50x50 over pinned2's first second), so loops are only ever compared on timings taken back to back.
 
 A probe times the threaded loop only once its threads are awake: numba's threads sleep while one thread runs
@@ -19,6 +21,8 @@ threaded substeps timed at 6.9 ms on a quiet machine, against 0.4 ms once runnin
 by one substep, threaded but not timed. Both loops give the same result bit for bit, so the choice changes the speed
 only."""
 from __future__ import annotations
+
+import os
 
 PROBE_SUBSTEPS = 2  # a probe of the loop not in use (a frame has 30 at the reference's step)
 CONFIRM_SUBSTEPS = 4  # a winning probe is run again, this long, before the choice flips
@@ -31,8 +35,27 @@ THREADS_MARGIN = 0.9  # threads run only while they take under 0.9x one thread's
 # tie goes to one thread, whose speed a busy machine hurts far less
 
 
+def others_runnable() -> int | None:
+    """Tasks running or ready to run on this machine that are not this process's own threads, read from /proc
+    (Linux); None where that cannot be read. A busy process is always among them, however a timing falls."""
+    try:
+        with open("/proc/loadavg") as f:
+            running = int(f.read().split()[3].split("/")[0])
+        mine = 0
+        for task in os.listdir("/proc/self/task"):
+            with open(f"/proc/self/task/{task}/stat") as f:
+                stat = f.read()
+            mine += stat[stat.rindex(")") + 2] == "R"
+        return running - mine
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 class ThreadChoice:
-    def __init__(self, threaded: bool = True):
+    def __init__(self, threaded: bool = True, cores: int | None = None, others=others_runnable):
+        """cores: the machine's (default os.cpu_count()); others: how many other tasks want a core now."""
+        self.cores = cores or os.cpu_count() or 1
+        self._others = others
         self.threaded = threaded  # the current choice
         self.per_substep = {True: None, False: None}  # seconds, when each loop was last timed
         self.interval = FIRST_INTERVAL
@@ -44,6 +67,8 @@ class ThreadChoice:
         self.probes = self.flips = 0
 
     def start_frame(self) -> None:
+        if self._countdown <= 0 and not self.threaded and not self._core_free():
+            self._countdown = self.interval = min(2 * self.interval, MAX_INTERVAL)  # no core for threads: as held
         if self._countdown <= 0:
             first = self.per_substep[self.threaded] is None
             self._probing, self._choice_at_probe = "baseline" if first else "probe", self.threaded
@@ -102,6 +127,12 @@ class ThreadChoice:
             held = self.threaded == self._choice_at_probe
             self.interval = min(2 * self.interval, MAX_INTERVAL) if held else FIRST_INTERVAL
             self._countdown = self.interval
+
+    def _core_free(self) -> bool:
+        """Whether threads could have a core each: while other processes take all but ours, a probe of the
+        threads would only lose, and on a noisy timing now and then win, so it is not made."""
+        others = self._others()
+        return others is None or others <= self.cores - 2
 
     def _flip(self) -> None:
         self.threaded = not self.threaded

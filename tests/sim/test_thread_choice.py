@@ -12,6 +12,11 @@ from sim.thread_choice import (CONFIRM_SUBSTEPS, FIRST_INTERVAL, PROBE_SUBSTEPS,
 SLOW, FAST = 1e-3, 1e-4  # seconds per substep
 
 
+def quiet(threaded: bool) -> ThreadChoice:
+    """A choice on a 2-core machine where nothing else wants a core."""
+    return ThreadChoice(threaded=threaded, cores=2, others=lambda: 0)
+
+
 def run_frame(choice: ThreadChoice, substeps: int, cost, wakes: list | None = None) -> list:
     """One frame through the choice, each loop costing cost[threaded] per substep; the timed segments it ran
     (the untimed ones that wake the threads go to `wakes`)."""
@@ -27,7 +32,7 @@ def run_frame(choice: ThreadChoice, substeps: int, cost, wakes: list | None = No
 
 
 def test_threads_are_woken_by_an_untimed_substep_before_they_are_timed():
-    choice, wakes = ThreadChoice(threaded=False), []
+    choice, wakes = quiet(threaded=False), []
     segments = run_frame(choice, 30, {True: FAST, False: SLOW}, wakes)  # a quiet machine: threads win
     assert segments[0] == (False, PROBE_SUBSTEPS) and segments[1] == (True, PROBE_SUBSTEPS)
     assert wakes == [(True, 1)]  # once, before the probe; the confirmation follows the probe awake
@@ -35,7 +40,7 @@ def test_threads_are_woken_by_an_untimed_substep_before_they_are_timed():
 
 
 def test_the_first_frame_times_the_other_loop_and_keeps_the_faster():
-    choice = ThreadChoice(threaded=True)
+    choice = quiet(threaded=True)
     segments = run_frame(choice, 30, {True: SLOW, False: FAST})  # a busy machine: threads are slow
     assert segments[0] == (True, PROBE_SUBSTEPS)  # the loop in use, timed first
     assert segments[1] == (False, PROBE_SUBSTEPS)  # the probe
@@ -44,7 +49,7 @@ def test_the_first_frame_times_the_other_loop_and_keeps_the_faster():
 
 
 def test_a_probe_that_loses_costs_only_the_probe():
-    choice = ThreadChoice(threaded=True)
+    choice = quiet(threaded=True)
     segments = run_frame(choice, 30, {True: FAST, False: SLOW})  # a quiet machine: threads win
     assert segments[:2] == [(True, PROBE_SUBSTEPS), (False, PROBE_SUBSTEPS)]
     assert all(t for t, _ in segments[2:]) and max(n for _, n in segments) == SEGMENT_SUBSTEPS
@@ -52,20 +57,33 @@ def test_a_probe_that_loses_costs_only_the_probe():
 
 
 def test_probes_grow_rarer_while_the_choice_holds():
-    choice = ThreadChoice(threaded=True)
+    choice = quiet(threaded=True)
     probed = [any(not t for t, _ in run_frame(choice, 30, {True: FAST, False: SLOW})) for _ in range(80)]
     gaps = np.diff(np.flatnonzero(probed)) - 1  # frames between probes
     assert list(gaps[:3]) == [2 * FIRST_INTERVAL, 4 * FIRST_INTERVAL, 8 * FIRST_INTERVAL]
 
 
 def test_a_loop_that_turns_slow_is_probed_at_once_and_handed_over():
-    choice = ThreadChoice(threaded=True)
+    choice = quiet(threaded=True)
     run_frame(choice, 30, {True: FAST, False: SLOW})  # the choice holds: whole frames from now on
     busy = {True: 10 * SLOW, False: SLOW}  # load arrives: threads wait
     assert run_frame(choice, 30, busy) == [(True, 30)]
     segments = run_frame(choice, 30, busy)  # the next frame starts with a probe
     assert segments[:2] == [(False, PROBE_SUBSTEPS), (False, CONFIRM_SUBSTEPS)] and not choice.threaded
     assert all(not t for t, _ in segments) and choice.interval == FIRST_INTERVAL
+
+
+def test_threads_are_not_probed_while_other_processes_hold_the_cores():
+    choice = ThreadChoice(threaded=False, cores=2, others=lambda: 1)  # one busy process beside us
+    frames = [run_frame(choice, 30, {True: FAST, False: SLOW}) for _ in range(40)]  # a lucky timing would win
+    assert not any(t for segments in frames for t, _ in segments) and not choice.threaded
+    assert choice.interval > FIRST_INTERVAL  # and the skipped probes count as held: rarer checks
+
+
+def test_others_runnable_reads_this_machine():
+    from sim.thread_choice import others_runnable
+    count = others_runnable()
+    assert count is None or count >= 0
 
 
 class Alternating(ThreadChoice):
