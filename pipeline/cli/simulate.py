@@ -9,7 +9,7 @@ from pathlib import Path
 from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
 from pipeline.stages.simulate import DIVERGED, INTERRUPTED, integrator_of, resolve_substeps, run_to_log
-from schemas.log import BackgroundLogWriter, atomic_exclusive_open
+from schemas.log import BackgroundLogWriter, LogWriter, atomic_exclusive_open
 from schemas.scene import SceneError, load_scene, scene_source
 from sim.integrators import INTEGRATORS
 
@@ -33,6 +33,9 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--threads", type=int, metavar="N",
                    help="numba threads for the solver (default: every core, and each frame on one thread "
                         "instead whenever that is faster, as on a busy machine; 1 never starts threads)")
+    p.add_argument("--log-thread", action="store_true",
+                   help="encode and compress the log on a thread of its own, beside the solver (the same bytes; "
+                        "on a 2-core machine it measured 1-15 %% slower than writing inline, so it is off)")
     p.add_argument("--force", action="store_true", help="overwrite an existing log")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -107,7 +110,7 @@ def run(args) -> int:
               file=sys.stderr)
 
     stream = open_output(out, args.force)
-    writer = BackgroundLogWriter(stream)  # encoding and compression beside the solver
+    writer = (BackgroundLogWriter if args.log_thread else LogWriter)(stream)
     started = time.perf_counter()
     try:
         with StopFlag() as stop, progress(total=count, desc=scene_path.stem, unit="frame",

@@ -62,10 +62,12 @@ def test_summary_line(tmp_path, run_cli):
 
 
 def test_reruns_give_byte_identical_message_data(tmp_path, repo):
+    """Also with the log written on a thread of its own (--log-thread) in the second run."""
     paths = [tmp_path / f"run{i}.mcap" for i in range(2)]
     procs = [subprocess.Popen([sys.executable, "-m", "pipeline", "simulate", "selfCollision", "--frames", "25",
-                               "--out", str(p), "--quiet", *SMALL[:4]], cwd=repo, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE) for p in paths]  # two at once, too: they must not interfere
+                               "--out", str(p), "--quiet", *SMALL[:4], *(["--log-thread"] if i else [])], cwd=repo,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+             for i, p in enumerate(paths)]  # two at once, too: they must not interfere
     assert all(p.wait(timeout=300) == 0 for p in procs)
 
     def messages(path):
@@ -199,8 +201,8 @@ def killed_while_writing(_staged, tmp_path_factory, repo):
     def stage():
         out = tmp_path_factory.mktemp("killed-writing") / "killed.mcap"
         proc = subprocess.Popen([sys.executable, "-m", "pipeline", "simulate", "pinned2", "--frames", "100000",
-                                 "--out", str(out), "--quiet", *WIDE], cwd=repo, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+                                 "--out", str(out), "--quiet", "--log-thread", *WIDE], cwd=repo,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _wait_for_frames(out, 1)
         proc.kill()
         proc.wait(timeout=60)
