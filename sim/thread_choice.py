@@ -12,8 +12,9 @@ probe that wins is confirmed by a second before the choice flips, so one lucky t
 not a frame on the wrong loop. A segment of the loop in use that turns much slower than the one before it
 (load arrived) calls for a probe at once. While other processes keep all cores but ours busy (as /proc
 shows), the threads are not probed at all: there is no core for them, and timings on such a machine are too
-noisy to trust (a lucky probe now and then sent whole segments to the threads). The cost of a substep drifts as the cloth folds and collides (0.3 to
-0.6 ms at 50x50 over pinned2's first second), so loops are only ever compared on timings taken back to back.
+noisy to trust (a lucky probe now and then sent whole segments to the threads). The cost of a substep drifts as
+the cloth folds and collides (0.3 to 0.6 ms at 50x50 over pinned2's first second), so loops are only ever
+compared on timings taken back to back.
 
 A probe times the threaded loop only once its threads are awake: numba's threads sleep while one thread runs
 (and between frames), and waking them on this 2-vCPU machine cost more than the substeps a probe times (2

@@ -2,8 +2,8 @@
 part of a scene costs.
 
 Study: each case (pinned2; pinned2 with ks = 5e5; sphere; or each SCENE given, a file or a built-in name) runs
-with each integrator over a range of substeps for one simulated second. Error is the distance at the end to a reference solution of the same continuous
-model (verlet at many substeps, shown converged by halving its step). Provot's limit and self-collision are
+with each integrator over a range of substeps for one simulated second. Error is the distance at the end to a
+reference solution of the same continuous model (verlet at many substeps, shown converged by halving its step). Provot's limit and self-collision are
 off: both act per substep, so they change the model with the step rather than approximate it. A stability map
 runs the same over spring stiffness on a coarser grid. Writes results.csv, error_vs_cost.png,
 stability_map.png and summary.md into --out. For a SCENE, the stability strip (stability_strip.png: which of its

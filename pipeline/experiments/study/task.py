@@ -15,19 +15,17 @@ def run_task(task: dict) -> dict:
     numba.set_num_threads(1)  # this thread's solves on one core: its CPU time is then the run's cost
     from pipeline.stages.simulate import DIVERGED, run_to_log
     from schemas.scene import load_scene
-    from sim import build_model
     from sim.energy import total_energy
 
-    scene = copy.deepcopy(task["scene_data"]) if "scene_data" in task else load_scene(task["scene"], task["overrides"])[0]
+    if "scene_data" in task:
+        scene = copy.deepcopy(task["scene_data"])
+    else:
+        scene = load_scene(task["scene"], task["overrides"])[0]
     if task.get("drop_objects"):
         scene["sphere"], scene["plane"] = [], []
-    options = {"stretch_limit": task.get("stretch_limit", True)}
-    model = build_model(scene, task.get("substeps"))
-    frames = int(round(task["duration"] * model.frames_per_sec)) + 1
-    result = {**task, "substeps": model.substeps, "dt": model.dt, "ks": float(scene["cloth"]["ks"]),
-              "grid": model.num_width_points, "diverged": False, "diverged_frame": "", "reason": "",
-              "max_strain": 0.0, "size": max(model.width, model.height),
-              "weight_scale": model.mass * model.num_masses * float(np.linalg.norm(model.gravity)) * model.width}
+    frames = int(round(task["duration"] * float(scene["simulation"]["frames_per_sec"]))) + 1
+    result = {**task, "ks": float(scene["cloth"]["ks"]), "diverged": False, "diverged_frame": "", "reason": "",
+              "max_strain": 0.0}
     clock = {}
 
     def on_frame(frame):
@@ -35,8 +33,13 @@ def run_task(task: dict) -> dict:
             clock["wall"], clock["cpu"] = time.perf_counter(), time.thread_time()
         result["max_strain"] = max(result["max_strain"], frame.stats["max_strain"])
 
-    run = run_to_log(scene, task["scene"], frames, None, integrator=task["integrator"], substeps=model.substeps,
-                     on_frame=on_frame, solver_options=options)
+    run = run_to_log(scene, task["scene"], frames, None, integrator=task["integrator"],
+                     substeps=task.get("substeps"), on_frame=on_frame,
+                     solver_options={"stretch_limit": task.get("stretch_limit", True)})
+    model = run.model
+    result.update(substeps=model.substeps, dt=model.dt, grid=model.num_width_points,
+                  size=max(model.width, model.height),
+                  weight_scale=model.mass * model.num_masses * float(np.linalg.norm(model.gravity)) * model.width)
     # the CPU time of this thread is the cost: on a shared machine, wall time measures the load
     result["cpu_per_sim_second"] = (time.thread_time() - clock["cpu"]) / task["duration"]
     result["wall_per_sim_second"] = (time.perf_counter() - clock["wall"]) / task["duration"]
