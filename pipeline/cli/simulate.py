@@ -10,6 +10,7 @@ from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserE
 from pipeline.progress import progress
 from pipeline.stages.simulate import DIVERGED, INTERRUPTED, integrator_of, resolve_substeps, run_to_log
 from schemas.log import BackgroundLogWriter, LogWriter, atomic_exclusive_open
+from schemas.log.writer import COMPRESSIONS, DEFAULT_COMPRESSION
 from schemas.scene import SceneError, load_scene, scene_source
 from sim.integrators import INTEGRATORS
 
@@ -36,6 +37,9 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--log-thread", action="store_true",
                    help="encode and compress the log on a thread of its own, beside the solver (the same bytes; "
                         "on a 2-core machine it measured 1-15 %% slower than writing inline, so it is off)")
+    p.add_argument("--compression", choices=sorted(COMPRESSIONS), default=DEFAULT_COMPRESSION,
+                   help=f"the log's chunk compression (default {DEFAULT_COMPRESSION}: 5x faster than zstd on "
+                        f"cloth frames, whose files are 20 %% smaller)")
     p.add_argument("--force", action="store_true", help="overwrite an existing log")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -110,7 +114,7 @@ def run(args) -> int:
               file=sys.stderr)
 
     stream = open_output(out, args.force)
-    writer = (BackgroundLogWriter if args.log_thread else LogWriter)(stream)
+    writer = (BackgroundLogWriter if args.log_thread else LogWriter)(stream, compression=args.compression)
     started = time.perf_counter()
     try:
         with StopFlag() as stop, progress(total=count, desc=scene_path.stem, unit="frame",
@@ -133,7 +137,9 @@ def run(args) -> int:
     if result.reason:
         print(f"clothsim simulate: {result.status}: {result.reason}", file=sys.stderr)
     picked = f", {result.model.substeps} substeps chosen by auto" if choice is not None else ""
+    # Writing inline, the log's share is measured exactly; on the writer thread only the hand-over is.
+    log_share = f", {100 * result.log_s / solving:.1f} % of it writing the log" if solving > 0 else ""
     print(f"{out}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
-          f"({rtf:.2f}x real time{picked}, after {result.warm_up_s:.2f} s loading the kernels), "
+          f"({rtf:.2f}x real time{picked}{log_share}, after {result.warm_up_s:.2f} s loading the kernels), "
           f"{out.stat().st_size / 1e6:.2f} MB")
     return EXIT_CODES.get(result.status, 0)

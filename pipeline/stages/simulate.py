@@ -5,6 +5,7 @@ What to do with the file (exclusive open, a .part renamed at the end), with Ctrl
 caller's: the loop only asks `stop()` after every frame and says how the run ended."""
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Callable
 
@@ -32,6 +33,7 @@ class RunResult:
     simulator: Simulator  # its final state, for callers that measure it
     diverged: SimulationDiverged | None = None  # the first bad frame and why, when status is DIVERGED
     warm_up_s: float = 0.0  # loading (or compiling) the kernels, before frame 0: not in any frame's wall time
+    log_s: float = 0.0  # spent in the writer's write_frame calls (inline: encoding, compressing, writing)
 
 
 def versions() -> dict:
@@ -95,11 +97,13 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         writer.write_header(scene, solver_settings(model, integrator, choice), source, versions(),
                             model.num_width_points, model.num_height_points, model.triangles, model.uvs,
                             model.pinned_indices)
-    status, reason, written, diverged = COMPLETE, "", 0, None
+    status, reason, written, diverged, log_s = COMPLETE, "", 0, None, 0.0
     try:
         for frame in simulator.frames(frames):
             if writer is not None:
+                started = time.perf_counter()
                 writer.write_frame(frame.index, frame.sim_time, frame.positions, frame.normals, frame.stats)
+                log_s += time.perf_counter() - started
             written += 1
             if on_frame is not None:
                 on_frame(frame)
@@ -112,4 +116,4 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
                   f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
     if writer is not None:
         writer.close(status, reason, warm_up_s)
-    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s)
+    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s)

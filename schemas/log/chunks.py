@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import lz4.frame
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.records import Chunk
@@ -23,22 +24,31 @@ class ChunkSizeError(ValueError):
     """A chunk whose records do not come to the uncompressed size its header declares."""
 
 
+def _frame_size_matches(chunk: Chunk, offset: int, codec: str, content_size: int) -> None:
+    if content_size >= 0 and content_size != chunk.uncompressed_size:
+        raise ChunkSizeError(f"chunk at byte {offset} declares {chunk.uncompressed_size} uncompressed bytes "
+                             f"but its {codec} frame holds {content_size}")
+
+
 def _decompressed(chunk: Chunk, offset: int) -> Chunk:
     """The chunk with its records uncompressed, their size checked against the declared one. A false declared
-    size can neither pass unnoticed (the library trusts the zstd frame's own size) nor make us allocate it: the
-    frame's content size, which zstd checks as it decompresses, must equal it, and a frame without one is
-    streamed."""
+    size can neither pass unnoticed (the library trusts the frame's own size) nor make us allocate it: the
+    frame's content size, which the codec checks as it decompresses, must equal it, and a frame without one
+    is streamed."""
     if chunk.compression == "zstd":
         content_size = zstandard.frame_content_size(chunk.data)
-        if content_size >= 0 and content_size != chunk.uncompressed_size:
-            raise ChunkSizeError(f"chunk at byte {offset} declares {chunk.uncompressed_size} uncompressed bytes "
-                                 f"but its zstd frame holds {content_size}")
+        _frame_size_matches(chunk, offset, "zstd", content_size)
         dctx = zstandard.ZstdDecompressor()
         data = dctx.decompress(chunk.data) if content_size >= 0 else dctx.decompressobj().decompress(chunk.data)
+    elif chunk.compression == "lz4":
+        content_size = lz4.frame.get_frame_info(chunk.data)["content_size"]
+        _frame_size_matches(chunk, offset, "lz4", content_size or -1)  # 0: the frame does not say
+        data = lz4.frame.decompress(chunk.data)  # sized by the frame's own count (checked) or streamed
     elif chunk.compression == "":
         data = chunk.data
-    else:  # lz4, which clothsim never writes: the library's own path
-        return chunk
+    else:
+        raise ValueError(f"chunk at byte {offset} uses compression {chunk.compression!r}, which no MCAP "
+                         f"library here reads")
     if len(data) != chunk.uncompressed_size:
         raise ChunkSizeError(f"chunk at byte {offset} declares {chunk.uncompressed_size} uncompressed bytes but "
                              f"holds {len(data)}")

@@ -17,14 +17,22 @@ from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPI
 # The mcap writer's default (ALL) adds an attachment index group even with no attachment, which checkers such
 # as `pymcap-cli doctor` reject as a summary offset pointing at a missing group: name what a log holds.
 INDEX_TYPES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
+# Chunk compression, by the name `--compression` takes. lz4 is the default because a frame is mostly float
+# mantissas that no compressor shrinks much: measured on pinned2 50x50, a 1 MB chunk took 10.5 ms in zstd
+# (to 0.68 of its size) and 1.9 ms in lz4 (0.82), so the log cost 0.75 against 0.41 ms of a ~10 ms frame.
+# Every MCAP reader reads both (lz4 is a dependency of mcap itself); zstd keeps files 20 % smaller.
+COMPRESSIONS = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
+DEFAULT_COMPRESSION = "lz4"
 
 
 class LogWriter:
     """Writes frames as they come; memory stays flat. Use as a context manager, or call close()."""
 
-    def __init__(self, stream, chunk_size: int = 1 << 20):
+    def __init__(self, stream, chunk_size: int = 1 << 20, compression: str = DEFAULT_COMPRESSION):
+        """compression: a key of COMPRESSIONS. The message bytes are the same whichever it is."""
         self._stream = stream
-        self._mcap = Writer(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD, index_types=INDEX_TYPES)
+        self._mcap = Writer(stream, chunk_size=chunk_size, compression=COMPRESSIONS[compression],
+                            index_types=INDEX_TYPES)
         self._mcap.start(profile="", library="clothsim")
         schema_ids = {cls.DESCRIPTOR.full_name: None for cls in TOPICS.values()}
         for name in schema_ids:

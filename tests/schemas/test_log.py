@@ -87,6 +87,35 @@ def test_any_mcap_tool_decodes_it_from_the_embedded_schemas(small_log):
                               log.frame(decoded.frame).positions.ravel()) for _, _, decoded in frames)
 
 
+def _chunk_codecs_and_messages(path):
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader
+    with open(path, "rb") as f:
+        records = list(StreamReader(f, skip_magic=False, emit_chunks=True).records)
+    with open(path, "rb") as f:
+        messages = [(m.channel_id, m.log_time, m.data) for m in StreamReader(f).records if isinstance(m, Message)]
+    return {r.compression for r in records if isinstance(r, Chunk)}, messages
+
+
+@pytest.mark.parametrize("compression", ["zstd", "none"])
+def test_every_compression_holds_the_same_messages(small_log, tmp_path, run_cli, compression):
+    """--compression changes the chunks only: the messages (bar SolverStats' wall time) and what clothsim
+    reads back are those of the default, lz4."""
+    other = tmp_path / f"{compression}.mcap"
+    set_args = [arg for override in SMALL for arg in ("--set", override)]
+    result = run_cli("simulate", "pinned2", "--frames", "40", "--out", str(other), "--quiet",
+                     "--compression", compression, *set_args)
+    assert result.returncode == 0, result.stderr
+    codecs, messages = _chunk_codecs_and_messages(other)
+    default_codecs, default_messages = _chunk_codecs_and_messages(small_log)
+    assert default_codecs == {"lz4"} and codecs == {"" if compression == "none" else compression}
+    assert len(messages) == len(default_messages) == 2 + 2 * 40
+    frames = {m[0] for m in default_messages if len(m[2]) > 1000}  # /cloth/frame (and the topology)
+    assert [m for m in messages if m[0] in frames] == [m for m in default_messages if m[0] in frames]
+    a, b = open_log(small_log), open_log(other)
+    assert all(np.array_equal(a.frame(i).positions, b.frame(i).positions) for i in range(40))
+
+
 def test_log_time_is_the_frames_sim_time_in_nanoseconds(small_log):
     frames = _decoded_frames(small_log)
     for log_time, publish_time, decoded in frames:

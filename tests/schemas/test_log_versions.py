@@ -180,16 +180,25 @@ def test_frame_times_of_a_fresh_log_are_the_frame_clock(fresh_v2):
     assert log.frame_times == [frame_time_ns(i, log.frames_per_sec) for i in range(log.frame_count)]
 
 
-@pytest.mark.parametrize("content_size", [True, False])
-def test_a_chunk_size_is_checked_with_or_without_the_zstd_frames_own(content_size):
-    """zstd frames may leave their content size out; then the chunk is streamed and its length compared."""
+def _compressed(codec: str, records: bytes, content_size: bool) -> bytes:
+    import lz4.frame
     import zstandard
+    if codec == "lz4":
+        return lz4.frame.compress(records, store_size=content_size)
+    return zstandard.ZstdCompressor(write_content_size=content_size).compress(records)
+
+
+@pytest.mark.parametrize("codec", ["zstd", "lz4"])
+@pytest.mark.parametrize("content_size", [True, False])
+def test_a_chunk_size_is_checked_with_or_without_the_frames_own(codec, content_size):
+    """zstd and lz4 frames may leave their content size out; then the chunk is streamed and its length
+    compared."""
     from mcap.records import Chunk
 
     from schemas.log.chunks import ChunkSizeError, _decompressed
     records = b"\x00" * 1000
-    data = zstandard.ZstdCompressor(write_content_size=content_size).compress(records)
-    chunk = Chunk(compression="zstd", data=data, message_start_time=0, message_end_time=0, uncompressed_crc=0,
+    data = _compressed(codec, records, content_size)
+    chunk = Chunk(compression=codec, data=data, message_start_time=0, message_end_time=0, uncompressed_crc=0,
                   uncompressed_size=len(records))
     assert _decompressed(chunk, 0).data == records
     chunk.uncompressed_size = 1 << 50  # a petabyte, which must never be allocated
