@@ -1,8 +1,10 @@
 """Speed that holds under load: the default solver against one thread with 0, 1 and 2 other busy processes,
-and the CLI (log written beside the solver) against the solver alone, on pinned2 at 50², 128² and 256².
+and the CLI (log written inline) against the solver alone, on pinned2 at 50², 128² and 256².
 
-Every figure is a ratio of two runs measured back to back in fresh processes, so it holds on machines of
-different absolute speed; the load average is printed with it. Real-time factors exclude the kernels' load
+Every figure is a ratio of two kinds of run in fresh processes, taken in turns (A B A B ...) and compared best
+against best, so a machine whose speed drifts (this one's swings 10-20 % run to run) hurts both alike; the
+load average is printed with it. The CLI also says how much of its own run went to writing the log, measured
+inside that run: the steadier figure for the log's cost. Real-time factors exclude the kernels' load
 (both the CLI and the solver-alone run warm up first, Simulator.warm_up). The busy processes are plain Python
 loops this module starts and stops, each bounded to BUSY_LIMIT_S."""
 from __future__ import annotations
@@ -48,6 +50,11 @@ def solver_rtf(points: int, threads: int | None = None) -> float:
 
 
 def cli_rtf(points: int, threads: int | None = None) -> float:
+    return cli_run(points, threads)[0]
+
+
+def cli_run(points: int, threads: int | None = None) -> tuple[float, float]:
+    """(real-time factor, percent of the run spent writing the log) of one `clothsim simulate`."""
     with tempfile.TemporaryDirectory() as tmp:
         argv = [sys.executable, "-m", "pipeline", "simulate", "pinned2", "--frames", str(SIZES[points]),
                 "--out", str(Path(tmp) / "run.mcap"), "--quiet"]
@@ -56,11 +63,26 @@ def cli_rtf(points: int, threads: int | None = None) -> float:
                      "--set", f"cloth.pinned=[[0,0],[{points - 1},0]]"]
         out = subprocess.run(argv, capture_output=True, text=True, env=_env(threads), check=True,
                              timeout=600).stdout
-    return float(re.search(r"\(([\d.]+)x real time", out).group(1))
+    return (float(re.search(r"\(([\d.]+)x real time", out).group(1)),
+            float(re.search(r"([\d.]+) % of it writing the log", out).group(1)))
 
 
-def _best(measure, repeats: int) -> float:
-    return max(measure() for _ in range(repeats))
+def _in_turns(measures: dict, repeats: int) -> dict:
+    """Each measure run `repeats` times, in turns: name -> its results in order."""
+    results = {name: [] for name in measures}
+    for _ in range(repeats):
+        for name, measure in measures.items():
+            results[name].append(measure())
+    return results
+
+
+def _best_in_turns(measures: dict, repeats: int) -> dict:
+    return {name: max(values) for name, values in _in_turns(measures, repeats).items()}
+
+
+def _noted(result: tuple[float, float], shares: list) -> float:
+    shares.append(result[1])
+    return result[0]
 
 
 class Busy:
@@ -81,26 +103,32 @@ class Busy:
 
 
 def run(quick: bool = False) -> dict:
-    repeats = 1 if quick else 2
+    repeats = 1 if quick else 3
+    pairs = 1 if quick else 5  # default and one-thread runs under load: the noisiest figures, so more of them
     solver_rtf(50)  # compile or load every kernel once before anything is timed
     results = {"load_average_at_start": os.getloadavg()[0], "under_load": {}, "cli_vs_solver": {}}
     for busy in (0, 1, 2):
         with Busy(busy):
-            one = _best(lambda: cli_rtf(50, threads=1), repeats)
-            default = _best(lambda: cli_rtf(50), repeats)
+            runs = _in_turns({"one": lambda: cli_rtf(50, threads=1), "default": lambda: cli_rtf(50)}, pairs)
             load = os.getloadavg()[0]
+        one, default = max(runs["one"]), max(runs["default"])
+        paired = sorted(d / o for d, o in zip(runs["default"], runs["one"]))  # each pair ran back to back
+        median_pair = paired[len(paired) // 2]
         results["under_load"][busy] = {"default_rtf": default, "one_thread_rtf": one, "ratio": default / one,
-                                       "load_average": load}
+                                       "median_pair_ratio": median_pair, "runs": runs, "load_average": load}
         print(f"pinned2 50², {busy} busy process{'es' if busy != 1 else ''}: clothsim simulate {default:.2f}x "
-              f"real time, with NUMBA_NUM_THREADS=1 {one:.2f}x: ratio {default / one:.2f} (load {load:.2f})")
+              f"real time, with NUMBA_NUM_THREADS=1 {one:.2f}x (best of {pairs} each): ratio {default / one:.2f}, "
+              f"median of the {pairs} back-to-back pairs {median_pair:.2f} (load {load:.2f})")
     for points in SIZES:
-        solver = _best(lambda: solver_rtf(points), repeats)
-        solver_one = _best(lambda: solver_rtf(points, threads=1), repeats)
-        cli = _best(lambda: cli_rtf(points), repeats)
-        load = os.getloadavg()[0]
+        shares = []
+        best = _best_in_turns({"solver": lambda: solver_rtf(points), "one": lambda: solver_rtf(points, threads=1),
+                               "cli": lambda: _noted(cli_run(points), shares)}, repeats)
+        solver, solver_one, cli, load = best["solver"], best["one"], best["cli"], os.getloadavg()[0]
+        share = min(shares)
         results["cli_vs_solver"][points] = {"cli_rtf": cli, "solver_rtf": solver, "solver_one_thread_rtf": solver_one,
-                                            "cli_over_solver": cli / solver,
+                                            "cli_over_solver": cli / solver, "log_share_percent": share,
                                             "threads_over_one": solver / solver_one, "load_average": load}
         print(f"pinned2 {points}²: CLI {cli:.3f}x, solver alone {solver:.3f}x (one thread {solver_one:.3f}x): "
-              f"CLI/solver {cli / solver:.3f}, threads/one {solver / solver_one:.2f} (load {load:.2f})")
+              f"CLI/solver {cli / solver:.3f}, the log {share:.1f} % of the CLI's run, "
+              f"threads/one {solver / solver_one:.2f} (load {load:.2f})")
     return results

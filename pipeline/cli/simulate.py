@@ -36,7 +36,7 @@ def register(sub, help_line: str) -> None:
                         "instead whenever that is faster, as on a busy machine; 1 never starts threads)")
     p.add_argument("--log-thread", action="store_true",
                    help="encode and compress the log on a thread of its own, beside the solver (the same bytes; "
-                        "on a 2-core machine it measured 1-15 %% slower than writing inline, so it is off)")
+                        "on a 2-core machine it measured no faster than writing inline, so it is off)")
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default=DEFAULT_COMPRESSION,
                    help=f"the log's chunk compression (default {DEFAULT_COMPRESSION}: 5x faster than zstd on "
                         f"cloth frames, whose files are 20 %% smaller)")
