@@ -23,12 +23,17 @@ INDEX_TYPES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
 # Every MCAP reader reads both (lz4 is a dependency of mcap itself); zstd keeps files 20 % smaller.
 COMPRESSIONS = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
 DEFAULT_COMPRESSION = "lz4"
+# About a frame a chunk at 50x50 (a bigger cloth's frame is a chunk by itself). Against 1 MB chunks, measured on
+# pinned2 50x50 in five pairs of runs: the write took 0.60-0.66 against 0.73-1.09 ms a frame (the buffers stay
+# in cache), fetching one frame 0.45-0.55 against 1.9-2.2 ms, a killed run loses at most one frame, and the
+# file is 0.2 % larger.
+CHUNK_SIZE = 1 << 16
 
 
 class LogWriter:
     """Writes frames as they come; memory stays flat. Use as a context manager, or call close()."""
 
-    def __init__(self, stream, chunk_size: int = 1 << 20, compression: str = DEFAULT_COMPRESSION):
+    def __init__(self, stream, chunk_size: int = CHUNK_SIZE, compression: str = DEFAULT_COMPRESSION):
         """compression: a key of COMPRESSIONS. The message bytes are the same whichever it is."""
         self._stream = stream
         self._mcap = Writer(stream, chunk_size=chunk_size, compression=COMPRESSIONS[compression],
