@@ -49,10 +49,6 @@ def solver_rtf(points: int, threads: int | None = None) -> float:
     return float(out.split("rtf")[-1])
 
 
-def cli_rtf(points: int, threads: int | None = None) -> float:
-    return cli_run(points, threads)[0]
-
-
 def cli_run(points: int, threads: int | None = None) -> tuple[float, float]:
     """(real-time factor, percent of the run spent writing the log) of one `clothsim simulate`."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -74,15 +70,6 @@ def _in_turns(measures: dict, repeats: int) -> dict:
         for name, measure in measures.items():
             results[name].append(measure())
     return results
-
-
-def _best_in_turns(measures: dict, repeats: int) -> dict:
-    return {name: max(values) for name, values in _in_turns(measures, repeats).items()}
-
-
-def _noted(result: tuple[float, float], shares: list) -> float:
-    shares.append(result[1])
-    return result[0]
 
 
 class Busy:
@@ -109,7 +96,7 @@ def run(quick: bool = False) -> dict:
     results = {"load_average_at_start": os.getloadavg()[0], "under_load": {}, "cli_vs_solver": {}}
     for busy in (0, 1, 2):
         with Busy(busy):
-            runs = _in_turns({"one": lambda: cli_rtf(50, threads=1), "default": lambda: cli_rtf(50)}, pairs)
+            runs = _in_turns({"one": lambda: cli_run(50, threads=1)[0], "default": lambda: cli_run(50)[0]}, pairs)
             load = os.getloadavg()[0]
         one, default = max(runs["one"]), max(runs["default"])
         paired = sorted(d / o for d, o in zip(runs["default"], runs["one"]))  # each pair ran back to back
@@ -120,11 +107,10 @@ def run(quick: bool = False) -> dict:
               f"real time, with NUMBA_NUM_THREADS=1 {one:.2f}x (best of {pairs} each): ratio {default / one:.2f}, "
               f"median of the {pairs} back-to-back pairs {median_pair:.2f} (load {load:.2f})")
     for points in SIZES:
-        shares = []
-        best = _best_in_turns({"solver": lambda: solver_rtf(points), "one": lambda: solver_rtf(points, threads=1),
-                               "cli": lambda: _noted(cli_run(points), shares)}, repeats)
-        solver, solver_one, cli, load = best["solver"], best["one"], best["cli"], os.getloadavg()[0]
-        share = min(shares)
+        runs = _in_turns({"solver": lambda: solver_rtf(points), "one": lambda: solver_rtf(points, threads=1),
+                          "cli": lambda: cli_run(points)}, repeats)
+        solver, solver_one, load = max(runs["solver"]), max(runs["one"]), os.getloadavg()[0]
+        cli, share = max(rtf for rtf, _ in runs["cli"]), min(share for _, share in runs["cli"])
         results["cli_vs_solver"][points] = {"cli_rtf": cli, "solver_rtf": solver, "solver_one_thread_rtf": solver_one,
                                             "cli_over_solver": cli / solver, "log_share_percent": share,
                                             "threads_over_one": solver / solver_one, "load_average": load}

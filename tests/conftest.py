@@ -100,6 +100,26 @@ def at_step():
     return _at_step
 
 
+def _rechunked_copy(source: Path, target: Path, chunk_size: int = 16_000) -> Path:
+    """The log at `source` written again to `target` in chunks of about `chunk_size` bytes (the same messages),
+    so that damage or a cut can hit some frames only."""
+    from schemas.log import LogWriter, open_log
+    log = open_log(source)
+    topo = log.topology
+    with open(target, "wb") as stream, LogWriter(stream, chunk_size=chunk_size) as writer:
+        writer.write_header(log.scene, log.solver, log.source, log.versions, topo.num_width_points,
+                            topo.num_height_points, topo.triangles, topo.uvs, topo.pinned)
+        for frame, stats in zip(log.frames(), log.iter_stats()):
+            writer.write_frame(frame.frame, frame.sim_time, frame.positions, frame.normals, stats)
+    return target
+
+
+@pytest.fixture(scope="session")
+def rechunked_copy():
+    """rechunked_copy(source, target, chunk_size=16_000) -> target: a log rewritten in small chunks."""
+    return _rechunked_copy
+
+
 @pytest.fixture(scope="session")
 def run_cli():
     """run_cli("simulate", "pinned2", ...) -> CompletedProcess of `clothsim ...` in a fresh interpreter."""

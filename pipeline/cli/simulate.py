@@ -9,8 +9,7 @@ from pathlib import Path
 from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
 from pipeline.stages.simulate import DIVERGED, INTERRUPTED, integrator_of, resolve_substeps, run_to_log
-from schemas.log import BackgroundLogWriter, LogWriter, atomic_exclusive_open
-from schemas.log.writer import COMPRESSIONS, DEFAULT_COMPRESSION
+from schemas.log import COMPRESSIONS, DEFAULT_COMPRESSION, BackgroundLogWriter, LogWriter, atomic_exclusive_open
 from schemas.scene import SceneError, load_scene, scene_source
 from sim.integrators import INTEGRATORS
 

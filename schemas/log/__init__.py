@@ -26,8 +26,8 @@ from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, SCHEMA_V
                                 TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogContentError, LogError,
                                 frame_time_ns)
 from schemas.log.reader import LogFrame, LogReader, Topology, open_log
-from schemas.log.writer import LogWriter
+from schemas.log.writer import COMPRESSIONS, DEFAULT_COMPRESSION, LogWriter
 
-__all__ = ["BackgroundLogWriter", "MAGIC", "READABLE_VERSIONS", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS",
+__all__ = ["BackgroundLogWriter", "COMPRESSIONS", "DEFAULT_COMPRESSION", "MAGIC", "READABLE_VERSIONS", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS",
            "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE", "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogContentError", "LogError",
            "LogFrame", "LogReader", "LogWriter", "Topology", "atomic_exclusive_open", "frame_time_ns", "open_log"]

@@ -23,10 +23,10 @@ INDEX_TYPES = IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA
 # Every MCAP reader reads both (lz4 is a dependency of mcap itself); zstd keeps files 20 % smaller.
 COMPRESSIONS = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
 DEFAULT_COMPRESSION = "lz4"
-# About a frame a chunk at 50x50 (a bigger cloth's frame is a chunk by itself). Against 1 MB chunks, measured on
-# pinned2 50x50 in five pairs of runs: the write took 0.60-0.66 against 0.73-1.09 ms a frame (the buffers stay
-# in cache), fetching one frame 0.45-0.55 against 1.9-2.2 ms, a killed run loses at most one frame, and the
-# file is 0.2 % larger.
+# Two frames a chunk at 50x50 (a chunk closes once it passes the size; a 128x128 frame is one by itself). Against
+# 1 MB chunks, measured on pinned2 50x50 in five pairs of runs: the write took 0.60-0.66 against 0.73-1.09 ms a
+# frame (the buffers stay in cache), fetching one frame 0.45-0.55 against 1.9-2.2 ms, a killed run loses at most
+# the two frames of its open chunk, not 17, and the file is 0.2 % larger.
 CHUNK_SIZE = 1 << 16
 
 

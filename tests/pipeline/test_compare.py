@@ -81,15 +81,8 @@ def test_foreign_and_missing_files_exit_2_with_one_line(logs):
         assert code == 2 and out == "" and err.count("\n") == 1 and str(other) in err
 
 
-def test_a_damaged_frame_exits_2_naming_it(tmp_path, logs):
-    source = open_log(logs["golden"])
-    path = tmp_path / "damaged.mcap"
-    topo = source.topology
-    with open(path, "wb") as stream, LogWriter(stream, chunk_size=16_000) as writer:
-        writer.write_header(source.scene, source.solver, source.source, source.versions, topo.num_width_points,
-                            topo.num_height_points, topo.triangles, topo.uvs, topo.pinned)
-        for frame, stats in zip(source.frames(), source.iter_stats()):
-            writer.write_frame(frame.frame, frame.sim_time, frame.positions, frame.normals, stats)
+def test_a_damaged_frame_exits_2_naming_it(tmp_path, logs, rechunked_copy):
+    path = rechunked_copy(logs["golden"], tmp_path / "damaged.mcap")
     chunks = open_log(path)._chunks
     data = bytearray(path.read_bytes())
     middle = (chunks[-2].offset + chunks[-1].offset) // 2

@@ -8,7 +8,7 @@ import pytest
 
 from pipeline.cli.main import build_parser
 from pipeline.errors import UserError
-from schemas.log import LogWriter, open_log
+from schemas.log import open_log
 
 GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 PINNED2, SPHERE = GOLDEN / "pinned2.mcap", GOLDEN / "sphere.mcap"
@@ -136,21 +136,9 @@ def test_unreadable_log_is_a_user_error(tmp_path, content):
         clothsim_render(tmp_path / "missing.mcap", "--quiet")
 
 
-def _rechunked_copy(source: Path, target: Path) -> None:
-    """The same frames with small chunks, so damage can hit late frames only."""
-    log = open_log(source)
-    topo = log.topology
-    with open(target, "wb") as stream, LogWriter(stream, chunk_size=16_000) as writer:
-        writer.write_header(log.scene, log.solver, log.source, log.versions, topo.num_width_points,
-                            topo.num_height_points, topo.triangles, topo.uvs, topo.pinned)
-        for frame, stats in zip(log.frames(), log.iter_stats()):
-            writer.write_frame(frame.frame, frame.sim_time, frame.positions, frame.normals, stats)
-
-
 @pytest.mark.gl
-def test_unreadable_later_frames_render_what_is_readable_and_warn(tmp_path, capsys):
-    log_path = tmp_path / "damaged.mcap"
-    _rechunked_copy(SPHERE, log_path)
+def test_unreadable_later_frames_render_what_is_readable_and_warn(tmp_path, capsys, rechunked_copy):
+    log_path = rechunked_copy(SPHERE, tmp_path / "damaged.mcap")
     chunks = open_log(log_path)._chunks
     assert len(chunks) > 3
     data = bytearray(log_path.read_bytes())
@@ -165,9 +153,8 @@ def test_unreadable_later_frames_render_what_is_readable_and_warn(tmp_path, caps
 
 
 @pytest.mark.gl
-def test_a_truncated_log_renders_its_recovered_frames_with_the_readers_warning(tmp_path, capsys):
-    log_path = tmp_path / "cut.mcap"
-    _rechunked_copy(SPHERE, log_path)
+def test_a_truncated_log_renders_its_recovered_frames_with_the_readers_warning(tmp_path, capsys, rechunked_copy):
+    log_path = rechunked_copy(SPHERE, tmp_path / "cut.mcap")
     log_path.write_bytes(log_path.read_bytes()[: int(log_path.stat().st_size * 0.6)])
     recovered = open_log(log_path).frame_count
     assert 0 < recovered < 75

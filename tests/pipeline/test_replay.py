@@ -20,7 +20,7 @@ from pipeline.errors import UserError
 from pipeline.cli.replay import viewer_url
 from pipeline.stages.replay import DEFAULT_VIEWER_PORT
 from pipeline.stages.rerun_entities import CLOTH, PINNED, PLANES, SCENE_DOCUMENT, SPHERES, STAT_SERIES, WORLD
-from schemas.log import TOPIC_FRAME, LogWriter, open_log
+from schemas.log import TOPIC_FRAME, open_log
 
 BASE_ENTITIES = {WORLD, CLOTH, SCENE_DOCUMENT, *STAT_SERIES.values()}
 GOLDEN = Path(__file__).resolve().parents[1] / "golden"
@@ -95,16 +95,9 @@ def replayed(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def chunked_log(tmp_path_factory):
+def chunked_log(tmp_path_factory, rechunked_copy):
     """pinned2's golden log rewritten with small chunks, so that cutting or damaging it loses only some frames."""
-    source = open_log(golden_path("pinned2"))
-    path = tmp_path_factory.mktemp("chunked") / "chunked.mcap"
-    topology = source.topology
-    with open(path, "wb") as stream, LogWriter(stream, chunk_size=16384) as writer:
-        writer.write_header(source.scene, source.solver, source.source, source.versions, topology.num_width_points,
-                            topology.num_height_points, topology.triangles, topology.uvs, topology.pinned)
-        for frame in source.frames():
-            writer.write_frame(frame.frame, frame.sim_time, frame.positions, frame.normals, source.stats(frame.frame))
+    path = rechunked_copy(golden_path("pinned2"), tmp_path_factory.mktemp("chunked") / "chunked.mcap", 16384)
     with open(path, "rb") as f:
         summary = make_reader(f).get_summary()
     frame_channel = next(cid for cid, channel in summary.channels.items() if channel.topic == TOPIC_FRAME)
