@@ -10,6 +10,7 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
 from schemas import messages
+from schemas.log.batch import MAX_BYTES, FrameBatch
 from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
                                 TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS, f32_bytes, frame_time_ns,
                                 u32_bytes)
@@ -25,17 +26,20 @@ COMPRESSIONS = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none"
 DEFAULT_COMPRESSION = "lz4"
 # Two frames a chunk at 50x50 (a chunk closes once it passes the size; a 128x128 frame is one by itself). Against
 # 1 MB chunks, measured on pinned2 50x50 in five pairs of runs: the write took 0.60-0.66 against 0.73-1.09 ms a
-# frame (the buffers stay in cache), fetching one frame 0.45-0.55 against 1.9-2.2 ms, a killed run loses at most
-# the two frames of its open chunk, not 17, and the file is 0.2 % larger.
+# frame (the buffers stay in cache), fetching one frame 0.45-0.55 against 1.9-2.2 ms, and the file is 0.2 %
+# larger. A killed run loses the frames held back (FrameBatch: at most 0.5 s of them) and its open chunk.
 CHUNK_SIZE = 1 << 16
 
 
 class LogWriter:
-    """Writes frames as they come; memory stays flat. Use as a context manager, or call close()."""
+    """Writes frames a few at a time (FrameBatch); memory stays flat. Use as a context manager, or call close()."""
 
-    def __init__(self, stream, chunk_size: int = CHUNK_SIZE, compression: str = DEFAULT_COMPRESSION):
-        """compression: a key of COMPRESSIONS. The message bytes are the same whichever it is."""
+    def __init__(self, stream, chunk_size: int = CHUNK_SIZE, compression: str = DEFAULT_COMPRESSION,
+                 batch_bytes: int = MAX_BYTES):
+        """compression: a key of COMPRESSIONS. The message bytes are the same whichever it is. batch_bytes: how
+        much frame data to hold back and write in a row; 0 writes every frame as it comes."""
         self._stream = stream
+        self._batch = FrameBatch(batch_bytes)
         self._mcap = Writer(stream, chunk_size=chunk_size, compression=COMPRESSIONS[compression],
                             index_types=INDEX_TYPES)
         self._mcap.start(profile="", library="clothsim")
@@ -47,12 +51,14 @@ class LogWriter:
                                                              schema_id=schema_ids[cls.DESCRIPTOR.full_name])
                           for topic, cls in TOPICS.items()}
         self._sequence = {topic: 0 for topic in TOPICS}
-        self.frames_written = 0
+        self.frames_written = 0  # frames encoded into the log (the batch may hold more)
         self.frames_per_sec = None
         self.closed = False
 
     def _add(self, topic, message, log_time):
-        data = message.SerializeToString(deterministic=True)  # same scene and seed, same bytes
+        self._add_data(topic, message.SerializeToString(deterministic=True), log_time)  # same run, same bytes
+
+    def _add_data(self, topic, data, log_time):
         self._mcap.add_message(channel_id=self._channels[topic], log_time=log_time, publish_time=log_time,
                                data=data, sequence=self._sequence[topic])
         self._sequence[topic] += 1
@@ -72,14 +78,26 @@ class LogWriter:
         self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
 
     def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:
+        """Takes a copy of the arrays; the frame reaches the log with the batch it is in."""
+        if self.closed:
+            raise ValueError("the log is closed")
+        if not self._batch.fits(positions, normals):
+            self.flush_frames()
+        if self._batch.add(frame, sim_time, positions, normals, stats):
+            self.flush_frames()
+
+    def flush_frames(self) -> None:
+        """Encode and write the frames held back; a chunk they complete reaches the disk."""
+        for held in self._batch.take():
+            self._encode_frame(*held)
+        self._stream.flush()  # a completed chunk reaches the disk at once, for a killed run to keep it
+
+    def _encode_frame(self, frame: int, sim_time: float, message, stats: dict) -> None:
         t = frame_time_ns(frame, self.frames_per_sec)
-        self._add(TOPIC_FRAME, WIRE_TOPICS[TOPIC_FRAME](frame=frame, sim_time=sim_time,
-                                                        positions=f32_bytes(positions, 3),
-                                                        normals=f32_bytes(normals, 3)), t)
+        self._add_data(TOPIC_FRAME, message, t)
         self._add(TOPIC_STATS, WIRE_TOPICS[TOPIC_STATS](frame=frame, sim_time=sim_time,
                                                         **{k: stats[k] for k in STATS_FIELDS}), t)
         self.frames_written += 1
-        self._stream.flush()  # a completed chunk reaches the disk at once, for a killed run to keep it
 
     def close(self, status: str = "complete", reason: str = "", warm_up_s: float | None = None) -> None:
         """Write the run record and the summary; a second call does nothing. warm_up_s: the seconds spent loading
@@ -87,6 +105,7 @@ class LogWriter:
         if self.closed:
             return
         self.closed = True
+        self.flush_frames()
         record = {"status": status, "frames": str(self.frames_written), "reason": reason,
                   "schema_version": str(SCHEMA_VERSION)}
         if warm_up_s is not None:
