@@ -116,7 +116,9 @@ class ThreadChoice:
             self._probing = None
             if faster:
                 self._flip()
-        elif before is not None and seconds / substeps > SLOWDOWN * before:  # the loop in use turned slow
+        elif before is not None and seconds / substeps > SLOWDOWN * before \
+                and (self.threaded or self._core_free()):  # the loop in use turned slow (on a full machine,
+            # one thread turns slow by itself now and then, and the threads would only lose)
             self._probing = "probe"  # now, or at the next frame's start if this one is done
             self._countdown = min(self._countdown, 0)
             self.probes += 1

@@ -62,20 +62,22 @@ class VerletIntegrator:
         in scratch."""
         self.springs.dt[0] = dt
         if self.thread_choice is None:
-            return self._run(self._substeps, count, state, scratch)
+            return self._run(self._substeps, count, state, scratch, self.chunks)
         choice, in_scratch, remaining = self.thread_choice, False, count
         choice.start_frame()
         while remaining:
             threaded, n, _ = choice.next_segment(remaining)
             src, dst = (scratch, state) if in_scratch else (state, scratch)
             started = time.perf_counter()
-            in_scratch ^= self._run(verlet_substeps_parallel if threaded else verlet_substeps, n, src, dst)
+            # one thread runs the grid as one block: the threads' split cost it 1.0-1.3 % (60 interleaved pairs)
+            kernel, chunks = (verlet_substeps_parallel, self.chunks) if threaded else (verlet_substeps, 1)
+            in_scratch ^= self._run(kernel, n, src, dst, chunks)
             choice.record(threaded, n, time.perf_counter() - started)
             remaining -= n
         choice.end_frame()
         return in_scratch
 
-    def _run(self, kernel, count: int, state, scratch) -> bool:
-        return kernel(count=count, chunks=self.chunks, x=state.positions, x_last=state.last_positions,
+    def _run(self, kernel, count: int, state, scratch, chunks: int) -> bool:
+        return kernel(count=count, chunks=chunks, x=state.positions, x_last=state.last_positions,
                       y=scratch.positions, y_last=scratch.last_positions, springs=self.springs,
                       corrections=self.corrections.args)

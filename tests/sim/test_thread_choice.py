@@ -105,3 +105,20 @@ def test_switching_loops_gives_the_same_trajectory_bit_for_bit(reference_scene, 
     for a, b in zip(one_thread.frames(12), switching.frames(12)):
         assert np.array_equal(a.positions, b.positions), f"frame {a.index}"
     assert np.array_equal(one_thread.state.last_positions, switching.state.last_positions)
+
+
+def test_one_thread_turning_slow_on_a_full_machine_does_not_call_in_the_threads():
+    choice = ThreadChoice(threaded=False, cores=2, others=lambda: 1)
+    run_frame(choice, 30, {True: FAST, False: SLOW})
+    noisy = {True: FAST, False: 2 * SLOW}  # the other process took our core for a while
+    frames = [run_frame(choice, 30, noisy if i % 2 else {True: FAST, False: SLOW}) for i in range(20)]
+    assert not any(t for segments in frames for t, _ in segments) and choice.probes == 0
+
+
+def test_one_thread_turning_slow_on_a_quiet_machine_probes_the_threads():
+    choice = quiet(threaded=False)
+    for _ in range(4):
+        run_frame(choice, 30, {True: SLOW, False: FAST})  # threads lose, and the choice settles
+    probes = choice.probes
+    run_frame(choice, 30, {True: SLOW, False: 2 * FAST})
+    assert choice.probes == probes + 1
