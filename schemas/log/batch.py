@@ -3,8 +3,9 @@
 Writing one frame between two solver frames ran 2-3x slower than the same calls in a row: the solver leaves the
 interpreter's code and the writer's buffers out of the caches every time. Measured on pinned2 50x50 (2 cores),
 writing 16 frames at a time took 0.35-0.39 ms a frame against 0.65-0.69 ms one at a time. So each frame is
-copied into a slot, written when the slots are full or the oldest has waited MAX_WAIT_S. Memory stays flat:
-the slots are allocated once, for the first frame's size.
+copied into a slot, and the slots are written when they are full, when the oldest has waited MAX_WAIT_S, or at
+once when frames come slower than that (holding them back would save nothing). So a killed run loses under a
+second of frames. Memory stays flat: the slots are allocated once, for the first frame's size.
 
 A slot is the frame's ClothFrame message itself. Protobuf writes a message's fields in field-number order, each
 field's bytes the same as in a message holding that field alone, so the library encodes the array fields'
@@ -20,8 +21,8 @@ import numpy as np
 from schemas.log.format import TOPIC_FRAME, WIRE_TOPICS
 
 MAX_BYTES = 1 << 20  # of float32 positions and normals: 17 frames at 50x50, 2 at 128x128, 1 from 182x182 up
-MAX_FRAMES = 32  # however small the frames: past this, holding more saved nothing measurable
-MAX_WAIT_S = 0.5  # a killed run loses at most this much wall time of frames, whatever a frame costs
+MAX_FRAMES = 32  # however small the frames: past this, holding more saved little
+MAX_WAIT_S = 0.5  # longest a frame waits for the frames after it
 _HEAD = 32  # room for fields 1-2 (frame, a varint of at most 10 bytes, sim_time, 8) and their tags
 _WIRE = WIRE_TOPICS[TOPIC_FRAME]
 
@@ -60,7 +61,7 @@ class FrameBatch:
         self.max_bytes, self.max_wait_s = max_bytes, max_wait_s
         self._slots = []  # allocated for the first frame's shapes
         self._held = []  # (frame, sim_time, stats) of the frames in slots 0.., in order
-        self._oldest = 0.0
+        self._oldest = self._last = -float("inf")  # when the oldest held frame and the last frame came
 
     def __len__(self) -> int:
         return len(self._held)
@@ -88,9 +89,10 @@ class FrameBatch:
         np.copyto(slot.normals, normals, casting="unsafe")
         self._held.append((frame, sim_time, dict(stats)))
         now = time.monotonic()
+        slow, self._last = now - self._last >= self.max_wait_s, now
         if len(self._held) == 1:
             self._oldest = now
-        return len(self._held) == len(self._slots) or now - self._oldest >= self.max_wait_s
+        return len(self._held) == len(self._slots) or now - self._oldest >= self.max_wait_s or slow
 
     def take(self):
         """The held frames as (frame, sim_time, ClothFrame message bytes, stats), in order; the batch is empty

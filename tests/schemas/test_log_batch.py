@@ -34,18 +34,33 @@ def test_a_held_frame_is_the_message_class_bytes(frame, sim_time, vertices, data
     assert bytes(message) == expected
 
 
+def _add(batch, frame, vertices=2500):
+    return batch.add(frame, frame / 90, np.zeros((vertices, 3)), np.zeros((vertices, 3)), STATS)
+
+
 def test_a_batch_holds_a_megabyte_of_frames_then_asks_to_be_written():
     batch = FrameBatch()
-    ready = [batch.add(i, i / 90, np.zeros((2500, 3)), np.zeros((2500, 3)), STATS) for i in range(17)]
+    assert _add(batch, 0)  # the first frame goes at once: a run killed early still has it
+    batch.take()
+    ready = [_add(batch, i) for i in range(1, 18)]
     assert ready == [False] * 16 + [True]  # 17 frames of 60 kB fit in 1 MB
-    assert [frame for frame, *_ in batch.take()] == list(range(17)) and len(batch) == 0
+    assert [frame for frame, *_ in batch.take()] == list(range(1, 18)) and len(batch) == 0
 
 
 def test_a_frame_held_too_long_asks_for_the_batch_to_be_written(monkeypatch):
-    clock = iter([100.0, 100.1, 100.6])
+    clock = iter([100.0, 100.2, 100.5, 100.8])
     monkeypatch.setattr(batch_module.time, "monotonic", lambda: next(clock))
     batch = FrameBatch()
-    assert [batch.add(i, 0.0, np.zeros((4, 3)), np.zeros((4, 3)), STATS) for i in range(3)] == [False, False, True]
+    _add(batch, 0, 4)
+    batch.take()
+    assert [_add(batch, i, 4) for i in range(1, 4)] == [False, False, True]  # frame 1 has waited 0.6 s
+
+
+def test_frames_slower_than_the_wait_are_written_as_they_come(monkeypatch):
+    clock = iter([100.0, 100.6, 101.2])
+    monkeypatch.setattr(batch_module.time, "monotonic", lambda: next(clock))
+    batch = FrameBatch()
+    assert [_add(batch, i, 4) for i in range(3)] == [True, True, True]
 
 
 def test_batch_bytes_zero_writes_every_frame_at_once():
@@ -90,7 +105,7 @@ def test_held_frames_reach_the_disk_when_flushed_and_on_close(tmp_path, referenc
         writer.write_header(scene, {}, "test", {}, 50, 50, model.triangles, model.uvs, model.pinned_indices)
         for i in range(3):
             writer.write_frame(i, i / 90, rest + i, normals, STATS)
-        assert writer.frames_written == 0  # held: a killed run would lose them, as it loses an open chunk
+        assert writer.frames_written == 1  # frame 0 went at once; 1 and 2 are held, lost if the run is killed
         writer.flush_frames()
         assert writer.frames_written == 3
         writer.write_frame(3, 3 / 90, rest + 3, normals, STATS)
