@@ -122,3 +122,9 @@ def test_one_thread_turning_slow_on_a_quiet_machine_probes_the_threads():
     probes = choice.probes
     run_frame(choice, 30, {True: SLOW, False: 2 * FAST})
     assert choice.probes == probes + 1
+
+
+def test_a_run_that_starts_on_a_full_machine_never_runs_threaded():
+    choice = ThreadChoice(threaded=True, cores=2, others=lambda: 1)
+    frames = [run_frame(choice, 30, {True: 10 * SLOW, False: SLOW}) for _ in range(10)]
+    assert not any(t for segments in frames for t, _ in segments) and not choice.threaded
