@@ -1,38 +1,35 @@
-"""Speed that holds under load: the default solver against one thread with 0, 1 and 2 other busy processes,
-and the CLI (log written inline) against the solver alone, on pinned2 at 50², 128² and 256².
+"""Speed that holds under load: the default solver against one thread with 0, 1 and 2 other busy processes on
+pinned2 50², and the threads' gain at 50², 128² and 256².
 
-Every figure is a ratio of two kinds of run in fresh processes, taken in turns (A B A B ...) and compared best
-against best, so a machine whose speed drifts (this one's swings 10-20 % run to run) hurts both alike; the
-load average is printed with it. The CLI also says how much of its own run went to writing the log, measured
-inside that run: the steadier figure for the log's cost. Real-time factors exclude the kernels' load
-(both the CLI and the solver-alone run warm up first, Simulator.warm_up). The busy processes are plain Python
-loops this module starts and stops, each bounded to BUSY_LIMIT_S."""
+Each figure is a ratio of two kinds of run measured beside each other, with the load average printed:
+- `clothsim simulate` at its defaults and with NUMBA_NUM_THREADS=1, in fresh processes, in back-to-back pairs
+  (this machine's speed drifts 10-30 % from run to run, so the median pair ratio is the figure to read);
+- the same two solvers in one process (bench.turns), the adaptive one against one with no threads: steadier, as
+  both see the same machine and compute the same frames.
+The CLI against the solver alone is bench.log's. Real-time factors exclude the kernels' load (the CLI warms up
+first, Simulator.warm_up). The busy processes are plain Python loops this module starts and stops, each bounded
+to BUSY_LIMIT_S."""
 from __future__ import annotations
 
 import os
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-BUSY_LIMIT_S = 900
-BUSY = f"import time\nend = time.time() + {BUSY_LIMIT_S}\nwhile time.time() < end:\n    pass\n"
-SOLVER = """
-import sys, time
+from bench.turns import side_by_side
 from schemas.scene import load_scene, resize_overrides
 from sim import Simulator, build_model
-points, frames = int(sys.argv[1]), int(sys.argv[2])
-scene, _ = load_scene("pinned2", resize_overrides("pinned2", points) if points != 50 else [])
-simulator = Simulator(build_model(scene))
-simulator.warm_up()
-started = time.perf_counter()
-for _ in simulator.frames(frames):
-    pass
-print("rtf", (frames - 1) / 90 / (time.perf_counter() - started))
-"""
-SIZES = {50: 271, 128: 46, 256: 10}  # points -> frames (3 s, 0.5 s, 0.1 s simulated)
+
+BUSY_LIMIT_S = 900
+BUSY = f"import time\nend = time.time() + {BUSY_LIMIT_S}\nwhile time.time() < end:\n    pass\n"
+FRAMES = 271  # 3 s simulated
+# points -> frames a segment side by side: 0.3-1 s, so that the threads' waking after the other solver's segment
+# (several ms on this machine) weighs little
+SEGMENT_FRAMES = {50: 30, 128: 4, 256: 1}
 
 
 def _env(threads: int | None) -> dict:
@@ -43,24 +40,14 @@ def _env(threads: int | None) -> dict:
     return env
 
 
-def solver_rtf(points: int, threads: int | None = None) -> float:
-    out = subprocess.run([sys.executable, "-c", SOLVER, str(points), str(SIZES[points])], capture_output=True,
-                         text=True, env=_env(threads), check=True, timeout=600).stdout
-    return float(out.split("rtf")[-1])
-
-
-def cli_run(points: int, threads: int | None = None) -> tuple[float, float]:
-    """(real-time factor, percent of the run spent writing the log) of one `clothsim simulate`."""
+def cli_run(threads: int | None = None) -> float:
+    """The real-time factor of one `clothsim simulate pinned2` (3 s simulated)."""
     with tempfile.TemporaryDirectory() as tmp:
-        argv = [sys.executable, "-m", "pipeline", "simulate", "pinned2", "--frames", str(SIZES[points]),
+        argv = [sys.executable, "-m", "pipeline", "simulate", "pinned2", "--frames", str(FRAMES),
                 "--out", str(Path(tmp) / "run.mcap"), "--quiet"]
-        if points != 50:
-            argv += ["--set", f"cloth.num_width_points={points}", "--set", f"cloth.num_height_points={points}",
-                     "--set", f"cloth.pinned=[[0,0],[{points - 1},0]]"]
         out = subprocess.run(argv, capture_output=True, text=True, env=_env(threads), check=True,
                              timeout=600).stdout
-    return (float(re.search(r"\(([\d.]+)x real time", out).group(1)),
-            float(re.search(r"([\d.]+) % of it writing the log", out).group(1)))
+    return float(re.search(r"\(([\d.]+)x real time", out).group(1))
 
 
 def _in_turns(measures: dict, repeats: int) -> dict:
@@ -89,32 +76,41 @@ class Busy:
             p.wait()
 
 
+def in_one_process(points: int, frames: int, rounds: int) -> float:
+    """The adaptive solver's speed over one with no threads, side by side in this process."""
+    scene, _ = load_scene("pinned2", resize_overrides("pinned2", points) if points != 50 else [])
+    simulators = {"default": Simulator(build_model(scene)), "one": Simulator(build_model(scene), parallel=False)}
+    for simulator in simulators.values():
+        simulator.warm_up()
+    seconds = side_by_side(simulators, frames, rounds)
+    return seconds["one"] / seconds["default"]
+
+
 def run(quick: bool = False) -> dict:
-    repeats = 1 if quick else 3
-    pairs = 1 if quick else 5  # default and one-thread runs under load: the noisiest figures, so more of them
-    solver_rtf(50)  # compile or load every kernel once before anything is timed
-    results = {"load_average_at_start": os.getloadavg()[0], "under_load": {}, "cli_vs_solver": {}}
+    pairs = 3 if quick else 9  # the CLI's runs under load: the noisiest figures, so the most of them
+    rounds = 3 if quick else 8
+    cli_run(threads=1)  # compile or load every kernel once before anything is timed
+    results = {"load_average_at_start": os.getloadavg()[0], "under_load": {}, "threads_gain": {}}
     for busy in (0, 1, 2):
         with Busy(busy):
-            runs = _in_turns({"one": lambda: cli_run(50, threads=1)[0], "default": lambda: cli_run(50)[0]}, pairs)
+            runs = _in_turns({"one": lambda: cli_run(threads=1), "default": cli_run}, pairs)
+            side = in_one_process(50, SEGMENT_FRAMES[50], rounds)
             load = os.getloadavg()[0]
         one, default = max(runs["one"]), max(runs["default"])
-        paired = sorted(d / o for d, o in zip(runs["default"], runs["one"]))  # each pair ran back to back
-        median_pair = paired[len(paired) // 2]
+        paired = [d / o for d, o in zip(runs["default"], runs["one"])]  # each pair ran back to back
+        median_pair, mean_pair = statistics.median(paired), statistics.geometric_mean(paired)
         results["under_load"][busy] = {"default_rtf": default, "one_thread_rtf": one, "ratio": default / one,
-                                       "median_pair_ratio": median_pair, "runs": runs, "load_average": load}
+                                       "median_pair_ratio": median_pair, "geometric_mean_pair_ratio": mean_pair,
+                                       "in_one_process": side, "runs": runs,
+                                       "load_average": load}
         print(f"pinned2 50², {busy} busy process{'es' if busy != 1 else ''}: clothsim simulate {default:.2f}x "
-              f"real time, with NUMBA_NUM_THREADS=1 {one:.2f}x (best of {pairs} each): ratio {default / one:.2f}, "
-              f"median of the {pairs} back-to-back pairs {median_pair:.2f} (load {load:.2f})")
-    for points in SIZES:
-        runs = _in_turns({"solver": lambda: solver_rtf(points), "one": lambda: solver_rtf(points, threads=1),
-                          "cli": lambda: cli_run(points)}, repeats)
-        solver, solver_one, load = max(runs["solver"]), max(runs["one"]), os.getloadavg()[0]
-        cli, share = max(rtf for rtf, _ in runs["cli"]), min(share for _, share in runs["cli"])
-        results["cli_vs_solver"][points] = {"cli_rtf": cli, "solver_rtf": solver, "solver_one_thread_rtf": solver_one,
-                                            "cli_over_solver": cli / solver, "log_share_percent": share,
-                                            "threads_over_one": solver / solver_one, "load_average": load}
-        print(f"pinned2 {points}²: CLI {cli:.3f}x, solver alone {solver:.3f}x (one thread {solver_one:.3f}x): "
-              f"CLI/solver {cli / solver:.3f}, the log {share:.1f} % of the CLI's run, "
-              f"threads/one {solver / solver_one:.2f} (load {load:.2f})")
+              f"real time, with NUMBA_NUM_THREADS=1 {one:.2f}x (best of {pairs} each): the {pairs} back-to-back "
+              f"pairs' ratios have median {median_pair:.2f} and geometric mean {mean_pair:.2f}, best against "
+              f"best {default / one:.2f}; in one process, "
+              f"side by side, {side:.2f} (load {load:.2f})")
+    for points, frames in SEGMENT_FRAMES.items():
+        gain, load = in_one_process(points, frames, rounds), os.getloadavg()[0]
+        results["threads_gain"][points] = {"default_over_one_thread": gain, "load_average": load}
+        print(f"pinned2 {points}²: the default solver {gain:.2f}x as fast as one thread, side by side in one "
+              f"process (load {load:.2f})")
     return results
