@@ -11,6 +11,7 @@ chunks: the "recovered" path.
 
   format.py    the contract: topics, schema version, run record, frame clock, LogError, array encoders
   writer.py    LogWriter
+  batch.py     FrameBatch: the frames the writer holds back, as message bytes, to write several in a row
   background.py  BackgroundLogWriter: the same writer on a thread of its own, beside the solver
   reader.py    LogReader, Topology, LogFrame, open_log
   checks.py    what the reader checks: indices, array lengths, frame order and clock, finite values
