@@ -14,6 +14,9 @@ from pipeline.stages.compare import DEFAULT_TOLERANCE_M, compare_logs, plot_comp
 from pipeline.stages.logs import open_log_for
 
 
+FRAME_ROWS = 20  # rows of the frame table, unless --all-frames
+
+
 def register(sub, help_line: str) -> None:
     p = sub.add_parser("compare", help=help_line,
                        description="Compare two logs frame by frame (aligned by frame index, sim_time checked): "
@@ -31,6 +34,8 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--plot", type=Path, metavar="OUT.png", help="also draw max and RMS distance against frame")
     p.add_argument("--rrd", type=Path, metavar="OUT.rrd",
                    help="also write B on rerun's timeline, each vertex coloured by its distance from A")
+    p.add_argument("--all-frames", action="store_true",
+                   help=f"a row for every frame (default: at most {FRAME_ROWS}, and one line when all are identical)")
     p.add_argument("--json", action="store_true", help="machine-readable output (everything, every frame)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -48,7 +53,22 @@ def _differences(label: str, items: list) -> str:
     return f"{label:<9} {len(items)} key{' differs' if len(items) == 1 else 's differ'}: {keys}{more}"
 
 
-def report(c, frame_lines: bool = True) -> str:
+def table_rows(frames: list, tolerance: float, limit: int | None) -> list:
+    """The frames the table shows: all of them up to `limit` (None: no limit); past it the first and the last,
+    the first beyond the tolerance, the worst, and evenly spaced ones between, in frame order."""
+    if limit is None or len(frames) <= limit:
+        return frames
+    beyond = next((i for i, f in enumerate(frames) if f.max > tolerance), 0)
+    worst = max(range(len(frames)), key=lambda i: frames[i].max)
+    keep = {0, len(frames) - 1, beyond, worst}
+    others = [i for i in range(len(frames)) if i not in keep]
+    wanted = max(limit - len(keep), 0)  # evenly spaced among the others: distinct, as there are more of them
+    keep.update(others[round(k * (len(others) - 1) / max(wanted - 1, 1))] for k in range(wanted))
+    return [frames[i] for i in sorted(keep)]
+
+
+def report(c, rows: int | None = FRAME_ROWS) -> str:
+    """What compare prints above its verdict; rows: how many rows of the frame table at most (None: all)."""
     lines = [f"A  {c.a}  ({c.grid[0]}x{c.grid[1]}, {c.frame_counts[0]} frames)",
              f"B  {c.b}  ({c.grid[0]}x{c.grid[1]}, {c.frame_counts[1]} frames)",
              _differences("scene", c.scene_differences), _differences("solver", c.solver_differences),
@@ -61,12 +81,18 @@ def report(c, frame_lines: bool = True) -> str:
         lines.append(f"wall time median per frame: A {a_ms:.3g} ms, B {b_ms:.3g} ms")
     if c.frame_counts[0] != c.frame_counts[1]:
         lines.append(f"frames    A has {c.frame_counts[0]}, B {c.frame_counts[1]}: only the common ones are compared")
-    if frame_lines:
-        lines.append(f"{'frame':>7} {'sim_time':>9} {'max (m)':>10} {'rms (m)':>10}  largest at")
-        for f in c.frames:
-            mark = "  beyond" if f.max > c.tolerance else ""
-            where = c.vertex_name(f.vertex) if f.max > 0 else "-"
-            lines.append(f"{f.frame:>7} {f.sim_time:>9.4f} {f.max:>10.3g} {f.rms:>10.3g}  {where}{mark}")
+    if rows is not None and all(f.max == 0 for f in c.frames):
+        lines.append(f"frames    every vertex of the {len(c.frames)} compared frames is where it is in A (0 m)")
+        return "\n".join(lines)
+    shown = table_rows(c.frames, c.tolerance, rows)
+    lines.append(f"{'frame':>7} {'sim_time':>9} {'max (m)':>10} {'rms (m)':>10}  largest at")
+    for f in shown:
+        mark = "  beyond" if f.max > c.tolerance else ""
+        where = c.vertex_name(f.vertex) if f.max > 0 else "-"
+        lines.append(f"{f.frame:>7} {f.sim_time:>9.4f} {f.max:>10.3g} {f.rms:>10.3g}  {where}{mark}")
+    if len(shown) < len(c.frames):
+        lines.append(f"({len(shown)} of the {len(c.frames)} frames: the first, the last, the first beyond the "
+                     "tolerance, the worst, and evenly between; --all-frames, --json or --plot for every one)")
     return "\n".join(lines)
 
 
@@ -107,7 +133,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(comparison.to_dict(), indent=1))
     else:
-        print(report(comparison))
+        print(report(comparison, None if args.all_frames else FRAME_ROWS))
         written = [str(p) for p in (args.plot, args.rrd) if p is not None]
         if written:
             print("wrote " + ", ".join(written))

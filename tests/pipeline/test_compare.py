@@ -50,7 +50,16 @@ def test_a_log_compared_with_itself_exits_0(run_cli, logs):
     lines = done.stdout.splitlines()
     assert lines[-1].startswith("OK: every compared frame (frames 0..74) is within 1e-05 m")
     assert "scene     same" in lines and "stats     the same in every frame" in lines
-    assert sum(1 for line in lines if line.split()[:1] and line.split()[0].isdigit()) == 75  # a row per frame
+    assert "frames    every vertex of the 75 compared frames is where it is in A (0 m)" in lines
+    assert _frame_rows(lines) == []  # no table of zeros
+    every = run_cli("compare", str(logs["golden"]), str(logs["golden"]), "--all-frames")
+    assert [row[0] for row in _frame_rows(every.stdout.splitlines())] == list(range(75))  # unless asked
+
+
+def _frame_rows(lines):
+    """(frame, max) of the frame table's rows."""
+    rows = [line.split() for line in lines]
+    return [(int(row[0]), float(row[2])) for row in rows if row[:1] and row[0].isdigit()]
 
 
 def test_a_one_percent_stiffer_run_exits_1_naming_the_first_frame_beyond(run_cli, logs):
@@ -64,6 +73,10 @@ def test_a_one_percent_stiffer_run_exits_1_naming_the_first_frame_beyond(run_cli
     assert last.startswith(f"DIFFERENT: frame {first}, vertex {vertex} (x={vertex % 16}, y={vertex // 16}) is ")
     assert "scene     1 key differs: cloth.ks 5000.0 -> 5050" in done.stdout  # why they differ
     assert "kinetic_energy" in done.stdout and "beyond" in done.stdout
+    rows = _frame_rows(done.stdout.splitlines())  # 20 of the 75: the first, the last, the first beyond, the worst
+    assert len(rows) == 20 and {0, 74, first} <= {frame for frame, _ in rows}
+    assert max(largest for _, largest in rows) == pytest.approx(max(e.max() for e in error), rel=1e-2)
+    assert [frame for frame, _ in rows] == sorted(frame for frame, _ in rows)
 
 
 def test_logs_of_different_grids_exit_2_with_one_line(run_cli, logs):
