@@ -68,10 +68,9 @@ class ThreadChoice:
         self.probes = self.flips = 0
 
     def start_frame(self) -> None:
-        if self._countdown <= 0 and self.threaded and self.per_substep[True] is None and not self._core_free():
-            self.threaded = False  # a full machine from the start: no threaded frame, not even to time it
-        if self._countdown <= 0 and not self.threaded and not self._core_free():
-            self._countdown = self.interval = min(2 * self.interval, MAX_INTERVAL)  # no core for threads: as held
+        if self._countdown <= 0 and (not self.threaded or self.per_substep[True] is None) and not self._core_free():
+            self.threaded = False  # no core for threads: held, and a run that starts so never times them at all
+            self._countdown = self.interval = min(2 * self.interval, MAX_INTERVAL)
         if self._countdown <= 0:
             first = self.per_substep[self.threaded] is None
             self._probing, self._choice_at_probe = "baseline" if first else "probe", self.threaded

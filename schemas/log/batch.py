@@ -36,9 +36,7 @@ def _field_prefix(name: str, nbytes: int) -> bytes:
 class _Slot:
     """One frame's message buffer: [room for the head][positions prefix][positions][normals prefix][normals]."""
 
-    def __init__(self, positions_shape, normals_shape):
-        sizes = [4 * int(np.prod(positions_shape)), 4 * int(np.prod(normals_shape))]
-        prefixes = [_field_prefix("positions", sizes[0]), _field_prefix("normals", sizes[1])]
+    def __init__(self, positions_shape, normals_shape, sizes, prefixes):
         self.buffer = bytearray(_HEAD + sum(map(len, prefixes)) + sum(sizes))
         at, views = _HEAD, []
         for prefix, size, shape in zip(prefixes, sizes, (positions_shape, normals_shape)):
@@ -83,7 +81,9 @@ class FrameBatch:
         if not self._slots or (positions.shape, normals.shape) != (self._slots[0].positions.shape,
                                                                     self._slots[0].normals.shape):
             count = min(MAX_FRAMES, max(1, self.max_bytes // max(4 * (positions.size + normals.size), 1)))
-            self._slots = [_Slot(positions.shape, normals.shape) for _ in range(count)]
+            sizes = [4 * positions.size, 4 * normals.size]
+            prefixes = [_field_prefix("positions", sizes[0]), _field_prefix("normals", sizes[1])]
+            self._slots = [_Slot(positions.shape, normals.shape, sizes, prefixes) for _ in range(count)]
         slot = self._slots[len(self._held)]
         np.copyto(slot.positions, positions, casting="unsafe")  # as astype: what f32_bytes would write
         np.copyto(slot.normals, normals, casting="unsafe")

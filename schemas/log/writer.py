@@ -27,7 +27,7 @@ DEFAULT_COMPRESSION = "lz4"
 # Two frames a chunk at 50x50 (a chunk closes once it passes the size; a 128x128 frame is one by itself). Against
 # 1 MB chunks, measured on pinned2 50x50 in five pairs of runs: the write took 0.60-0.66 against 0.73-1.09 ms a
 # frame (the buffers stay in cache), fetching one frame 0.45-0.55 against 1.9-2.2 ms, and the file is 0.2 %
-# larger. A killed run loses the frames held back (FrameBatch: at most 0.5 s of them) and its open chunk.
+# larger. A killed run loses the frames held back (FrameBatch: under a second of them) and its open chunk.
 CHUNK_SIZE = 1 << 16
 
 
