@@ -18,6 +18,7 @@ from schemas.scene import load_scene, resize_overrides, validate_scene
 REPO = Path(__file__).resolve().parent.parent
 REFERENCE = REPO.parent / "shared" / "reference"
 GOLDEN = Path(__file__).resolve().parent / "golden"
+REFERENCE_DATA = Path(__file__).resolve().parent / "reference"  # committed excerpts of REFERENCE (see its README)
 
 
 def _make_scene(cloth: dict | None = None, simulation: dict | None = None, **extra) -> dict:
@@ -66,6 +67,12 @@ def repo() -> Path:
 def golden_dir() -> Path:
     """tests/golden: the golden logs (16x16, 75 frames) and images."""
     return GOLDEN
+
+
+@pytest.fixture(scope="session")
+def reference_data() -> Path:
+    """tests/reference: the C++ trajectory's first frames and the reference scenes' hashes, committed."""
+    return REFERENCE_DATA
 
 
 @pytest.fixture(scope="session")

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from schemas.log.format import TOPIC_FRAME, TOPIC_STATS, TOPIC_TOPOLOGY, LogContentError
+from schemas.log.format import TOPIC_FRAME, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogContentError
 
 SIM_TIME_TOLERANCE = 1e-9  # relative: sim_time is written as frame / fps, in double precision
 FLOAT_STATS = ("wall_time", "kinetic_energy", "max_strain")
@@ -20,6 +20,15 @@ FLOAT_STATS = ("wall_time", "kinetic_energy", "max_strain")
 def _fail(path, topic: str, frame: int | None, field: str, what: str):
     where = f"{topic}" if frame is None else f"{topic} frame {frame}"
     raise LogContentError(f"{path}: {where}: {field} {what}")
+
+
+def check_schema_names(path, schema_names: dict) -> None:
+    """Each of our topics must declare clothsim's own message as its schema: a tool decoding by the embedded
+    schema (Foxglove, mcap-protobuf-support) looks that name up, so a log naming another cannot be read there."""
+    for topic, cls in TOPICS.items():
+        name, expected = schema_names.get(topic), cls.DESCRIPTOR.full_name
+        if name is not None and name != expected:
+            _fail(path, topic, None, "schema", f"is named {name!r}, expected {expected!r}")
 
 
 def _array(path, topic, frame, field, data: bytes, dtype: str, rows: int, cols: int, rows_name: str):

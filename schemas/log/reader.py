@@ -11,7 +11,7 @@ from typing import Iterator
 
 import numpy as np
 from mcap.reader import make_reader
-from mcap.records import Channel, Message
+from mcap.records import Channel, Message, Schema
 
 from schemas.log import checks
 from schemas.log.chunks import ChunkRef, chunk_records, chunk_records_or_skip, skip_corrupt
@@ -192,25 +192,32 @@ def open_log(path) -> LogReader:
                     frame_count=0, frame_times=[], finalised=summary is not None and not recovered,
                     recovered=recovered, run=run, warnings=warnings, size_bytes=size, _chunks=chunks)
     counts = None
+    schema_names = {}  # topic -> the name of its schema, which must be clothsim's own message
     if not recovered:
         log._channels = {cid: ch.topic for cid, ch in summary.channels.items()}
+        schema_names = {ch.topic: summary.schemas[ch.schema_id].name for ch in summary.channels.values()
+                        if ch.schema_id in summary.schemas}
     if not recovered and summary.statistics is not None:
         counts = dict(summary.statistics.channel_message_counts)
-    _read_contents(log, counts)
+    _read_contents(log, counts, schema_names)
     return log
 
 
-def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
+def _read_contents(log: LogReader, frame_counts: dict | None, schema_names: dict) -> None:
     """Decode the header messages from the first chunks. With the summary's message counts the frames are
     known from the index; without them (recovery) every chunk is read once to list the frames it holds."""
     scene_msg = topo_msg = None
-    frame_times = {}
+    frame_times, schemas = {}, {}
     for ref in log._chunks:
         if frame_counts is not None and scene_msg is not None and topo_msg is not None:
             break
         for record in chunk_records_or_skip(log.path, ref, log.warnings):
-            if isinstance(record, Channel):
+            if isinstance(record, Schema):
+                schemas[record.id] = record.name
+            elif isinstance(record, Channel):
                 log._channels[record.id] = record.topic
+                if record.schema_id in schemas:  # a schema record outside the chunks is not seen here
+                    schema_names.setdefault(record.topic, schemas[record.schema_id])
             elif isinstance(record, Message):
                 topic = log._channels.get(record.channel_id)
                 try:
@@ -225,6 +232,7 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
                     raise LogError(f"{log.path}: {topic} message does not decode as clothsim's schema") from None
     if scene_msg is None or topo_msg is None:
         raise LogError(f"{log.path}: not a clothsim log (no readable {TOPIC_SCENE} and {TOPIC_TOPOLOGY})")
+    checks.check_schema_names(log.path, schema_names)
     if scene_msg.schema_version > max(READABLE_VERSIONS):
         raise LogError(f"{log.path}: written by a newer clothsim (log schema {scene_msg.schema_version}, "
                        f"this reader knows {', '.join(map(str, READABLE_VERSIONS))})")

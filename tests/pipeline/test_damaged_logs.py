@@ -43,9 +43,11 @@ def test_damaged_log(command, kind, tmp_path, run_cli):
     log = _damaged(kind, tmp_path)
     result = run_cli(*COMMANDS[command](log, tmp_path / "out"), timeout=120)
     assert "Traceback" not in result.stderr, result.stderr
+    if kind == "wrong-schema":  # our bytes under another message's name: Foxglove could not decode it
+        assert result.returncode == 2 and "/cloth/frame: schema is named 'clothsim.ClothFrXme'" in result.stderr
     if result.returncode == 0:
         said = (result.stdout + result.stderr).lower()
-        assert kind == "wrong-schema" or "warning" in said or "recovered" in said or "skipped" in said, said
+        assert "warning" in said or "recovered" in said or "skipped" in said, said
     else:
         assert result.returncode in (1, 2)
         assert str(log) in result.stderr and len(result.stderr.strip().splitlines()) <= 3, result.stderr

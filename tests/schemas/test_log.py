@@ -183,8 +183,12 @@ def test_damaged_logs_give_a_clear_error_or_what_is_readable(small_log, tmp_path
     bad.write_bytes(bytes(data))
     result = run_cli("info", str(bad))
     assert "Traceback" not in result.stderr
-    if result.returncode == 0:
-        assert "warning" in result.stdout or "finalised" in result.stdout
+    if damage != "flipped":  # nothing of a clothsim log is left to show
+        assert result.returncode == 2 and result.stderr.startswith(f"clothsim info: error: {bad}: "), result.stderr
+    elif result.returncode == 0:  # what is readable, with the damage said: every flipped chunk fails its CRC
+        header, *lines = result.stdout.splitlines()
+        assert "damaged" in header, result.stdout
+        assert any(line.split()[:1] == ["warning"] and "corrupt" in line for line in lines), result.stdout
     else:
         assert result.returncode == 2 and str(bad) in result.stderr
 

@@ -12,11 +12,15 @@ from schemas.scene import SceneError, builtin_scene_names, load_scene, resize_ov
 REFERENCE_NAMES = ["pinned2", "pinned4", "plane", "selfCollision", "sphere"]
 
 
-def test_builtin_scenes_are_the_reference_files_byte_for_byte(reference_dir, repo):
+def test_builtin_scenes_are_the_reference_files_byte_for_byte(reference_data, repo):
+    """Against the SHA-256 of the reference's own files, committed in tests/reference (see its README)."""
+    import hashlib
     assert builtin_scene_names() == sorted(REFERENCE_NAMES)
+    expected = dict(line.split()[::-1] for line in (reference_data / "scenes.sha256").read_text().splitlines())
+    assert sorted(expected) == [f"{name}.json" for name in sorted(REFERENCE_NAMES)]
     for name in REFERENCE_NAMES:
-        assert (repo / "scenes" / f"{name}.json").read_bytes() == \
-               (reference_dir / "scenes" / f"{name}.json").read_bytes()
+        digest = hashlib.sha256((repo / "scenes" / f"{name}.json").read_bytes()).hexdigest()
+        assert digest == expected[f"{name}.json"], name
 
 
 @pytest.mark.parametrize("name", REFERENCE_NAMES)
@@ -138,14 +142,14 @@ def test_non_finite_numbers_are_rejected(tmp_path, good, bad, key):
 
 @pytest.mark.parametrize("text, expected", [
     ("", "not valid JSON"), ("{", "not valid JSON"), ("[]", "(top level)"), ("{}", "(top level)"),
-    ("null", "(top level)"), ("\x00\xff", "not valid JSON"),
+    ("null", "(top level)"), ("\x00\xff", "cannot read: UnicodeDecodeError"),
 ])
 def test_malformed_files(tmp_path, text, expected):
     path = tmp_path / "broken.json"
     path.write_text(text, errors="surrogateescape") if "\xff" not in text else path.write_bytes(b"\x00\xff")
     with pytest.raises(SceneError) as info:
         load_scene(path)
-    assert expected in str(info.value) or "cannot read" in str(info.value)
+    assert str(info.value).startswith(f"{path}: {expected}"), info.value
 
 
 def test_a_missing_scene_file():

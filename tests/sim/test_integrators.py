@@ -1,10 +1,11 @@
 """xpbd and implicit: same model and step shape as verlet, converge to the same motion, stay bounded far past
 the explicit limit, and show their known failures (implicit damps, xpbd with few substeps is soft)."""
+import math
+
 import numpy as np
 import pytest
 
 from sim import SimulationDiverged, Simulator, build_model
-from sim.simulator import escape_radius
 from sim.energy import total_energy
 from sim.integrators import INTEGRATORS, make_integrator
 from sim.stability import critical_step
@@ -48,10 +49,12 @@ def test_bounded_at_100x_the_explicit_critical_step(integrator, at_step, pinned_
     for frame in simulator.frames(60):  # 6 s at dt = 0.1 s
         assert np.isfinite(frame.positions).all()
         reach.append(np.linalg.norm(frame.positions - model.rest_positions, axis=1).max())
-    # implicit settles near the hanging shape; one-sweep xpbd at this step is a bungee (its softness, tested
-    # below) that swings metres down, yet its swings shrink
-    assert max(reach) < {"implicit": 3.0, "xpbd": escape_radius(model, 6.0)}[integrator]
-    assert max(reach[30:]) <= 1.05 * max(reach[:30])
+    if integrator == "implicit":  # it settles hanging from its pins: a free corner of the 1 m square cloth
+        assert max(reach) < 1.05 * math.sqrt(2.0)  # swings from (x, 1, 1) to (x, 0, 0) at most, barely stretched
+    else:  # one-sweep xpbd at this step is a bungee (its softness, tested below) that swings metres down; a
+        # weight dropped from rest on a spring reaches at most twice its resting stretch (m g x = k x^2 / 2)
+        assert max(reach) < 2.0 * np.mean(reach[30:])  # the late swings average around the resting stretch
+    assert max(reach[30:]) <= 1.05 * max(reach[:30])  # and the swings shrink
     assert np.array_equal(simulator.state.positions[model.pinned], model.rest_positions[model.pinned])
     with pytest.raises(SimulationDiverged):  # where verlet, at the same step, does not survive
         for _ in Simulator(model, "verlet", stretch_limit=False).frames(60):

@@ -241,6 +241,32 @@ def test_a_disabled_kind_exerts_no_force(make_scene):
     assert not np.allclose(results[1], [0, -fall, 0], atol=1e-7)  # the springs act
 
 
+def test_a_disabled_kind_is_still_limited(make_scene):
+    """The reference's Provot pass runs over every spring it built, whatever the enable flags (they gate only
+    the forces). With no kind enabled, a row hanging from a pinned row falls freely until its structural
+    springs reach 1.1x rest; then the pass hands each free end the whole excess every substep, so it ends
+    each frame exactly 1.1x rest from its pin. The row falls as one (its own springs keep their length) and
+    its shearing springs stay under their limit (sqrt(w^2 + (1.1 h)^2) < 1.1 sqrt(w^2 + h^2)): no other
+    spring corrects it."""
+    width, height = 1.0, 0.1
+    model = build_model(make_scene({"width": width, "height": height, "num_width_points": 4,
+                                    "num_height_points": 2, "damping": 0.0, "enable_structural": False,
+                                    "enable_shearing": False, "enable_bending": False,
+                                    "pinned": [[x, 0] for x in range(4)]}, QUIET))
+    assert model.enabled_kinds == () and not model.spring_ks.any()
+    sim = Simulator(model)
+    for frame in sim.frames(46):  # 0.5 s: free fall alone would drop 1.2 m
+        pass
+    hanging, pins = frame.positions[4:], frame.positions[:4]
+    assert np.allclose(np.linalg.norm(hanging - pins, axis=1), 1.1 * height, rtol=1e-9, atol=0)
+    assert (hanging[:, 1] < 1.0 - 0.5 * height).all()  # it swung down toward the pins' vertical
+    assert np.allclose(hanging[:, 1], hanging[0, 1], rtol=0, atol=1e-12)  # the row falls as one
+    free = Simulator(model, stretch_limit=False)  # the limit is what holds it: without it, free fall
+    for frame in free.frames(46):
+        pass
+    assert (model.rest_positions[4:, 1] - frame.positions[4:, 1] > 1.0).all()
+
+
 def test_only_one_kind_enabled_uses_only_its_springs(make_scene):
     scene = make_scene({"enable_structural": False, "enable_bending": False}, QUIET)
     model = build_model(scene)
@@ -272,19 +298,33 @@ def test_normals_stay_unit_on_a_moving_cloth(reference_scene):
     assert np.allclose(np.linalg.norm(frame.normals, axis=1), 1.0)
 
 
-def test_matches_the_cpp_reference_trajectory(reference_dir, reference_scene):
-    expected = np.load(reference_dir / "trajectories" / "pinned2.npy")
-    sim = Simulator(build_model(reference_scene("pinned2")))
-    got = np.array([f.positions.copy() for f in sim.frames(expected.shape[0])])
+def _cpp_frames(reference_data):
+    """(frame numbers, positions) of the C++ reference run of pinned2 kept in tests/reference."""
+    data = np.load(reference_data / "pinned2_frames.npz")
+    return data["frames"], data["positions"]
+
+
+def _frames_at(simulator, wanted):
+    kept = {}
+    for f in simulator.frames(int(wanted.max()) + 1):
+        if f.index in wanted:
+            kept[f.index] = f.positions.copy()
+    return np.array([kept[i] for i in wanted])
+
+
+def test_matches_the_cpp_reference_trajectory(reference_data, reference_scene):
+    wanted, expected = _cpp_frames(reference_data)
+    assert list(wanted[:11]) == list(range(11)) and wanted[-1] == 90  # ten frames, then one second
+    got = _frames_at(Simulator(build_model(reference_scene("pinned2"))), wanted)
     error = np.linalg.norm(got - expected, axis=2).max(axis=1)
+    assert error[0] < 1e-15  # the grid as built (one rounding of a coordinate)
     assert error[:11].max() < 1e-6, error[:11]
     assert error.max() < 1e-3, error.max()
     assert error.max() < 1e-8  # measured 4.4e-10: rounding alone
 
 
-def test_matching_the_reference_is_not_an_accident(reference_dir, reference_scene):
+def test_matching_the_reference_is_not_an_accident(reference_data, reference_scene):
     """The same comparison with ks 1% off must fail by far: the check has teeth."""
-    expected = np.load(reference_dir / "trajectories" / "pinned2.npy")
-    sim = Simulator(build_model(reference_scene("pinned2", "cloth.ks=5050")))
-    got = np.array([f.positions.copy() for f in sim.frames(expected.shape[0])])
+    wanted, expected = _cpp_frames(reference_data)
+    got = _frames_at(Simulator(build_model(reference_scene("pinned2", "cloth.ks=5050"))), wanted)
     assert np.linalg.norm(got - expected, axis=2).max() > 1e-4

@@ -80,10 +80,22 @@ def test_threads_are_not_probed_while_other_processes_hold_the_cores():
     assert choice.interval > FIRST_INTERVAL  # and the skipped probes count as held: rarer checks
 
 
-def test_others_runnable_reads_this_machine():
+def test_others_runnable_counts_a_busy_process_beside_us():
+    """A process spinning on a core is runnable whenever /proc is read, so it is always counted; this
+    process's own threads never are (the test's one thread is running while it reads)."""
+    import subprocess
+    import sys
     from sim.thread_choice import others_runnable
-    count = others_runnable()
-    assert count is None or count >= 0
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        stat = f"/proc/{busy.pid}/stat"
+        while open(stat).read().rsplit(")", 1)[1].split()[0] != "R":  # until it spins
+            pass
+        counts = [others_runnable() for _ in range(50)]
+    finally:
+        busy.kill()
+        busy.wait()
+    assert all(isinstance(c, int) and c >= 1 for c in counts), counts
 
 
 class Alternating(ThreadChoice):
