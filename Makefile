@@ -27,7 +27,7 @@ help:
 	@echo "make demo            set up .venv, simulate, replay and render every reference scene into $(OUT)/"
 	@echo "make test            set up .venv and run the test suite"
 	@echo "make simulate SCENE=sphere       $(OUT)/logs/SCENE.mcap"
-	@echo "make replay SCENE=sphere         $(OUT)/rrd/SCENE.rrd"
+	@echo "make replay SCENE=sphere         $(OUT)/logs/SCENE.rrd"
 	@echo "make render SCENE=sphere SHADER=mirror [SIZE=800x600] [RENDER_FRAMES=0:90:3]   PNGs + MP4 from the log"
 	@echo "make sheet SCENE=sphere        every shader side by side, last frame"
 	@echo "make bench / make chart / make golden / make proto"
@@ -73,7 +73,8 @@ foxglove-proto: $(STAMP)
 $(OUT)/logs/%.mcap: scenes/%.json $(STAMP)
 	$(CLOTHSIM) simulate scenes/$*.json $(FRAMES_ARG) --out $@ --force
 
-$(OUT)/rrd/%.rrd: $(OUT)/logs/%.mcap
+# beside its log, where `clothsim replay LOG.mcap` writes it too
+$(OUT)/logs/%.rrd: $(OUT)/logs/%.mcap
 	$(CLOTHSIM) replay $< --save $@
 
 # A scene's fitting shader for the demo.
@@ -101,16 +102,16 @@ $(OUT)/sheets/%.png: $(OUT)/logs/%.mcap
 	mv $(OUT)/sheets/$*/sheet.png $@ && rmdir $(OUT)/sheets/$* 2>/dev/null || true
 
 simulate: $(OUT)/logs/$(SCENE).mcap
-replay: $(OUT)/rrd/$(SCENE).rrd
+replay: $(OUT)/logs/$(SCENE).rrd
 render: $(OUT)/renders/$(SCENE)/$(SHADER).mp4
 sheet: $(OUT)/sheets/$(SCENE).png
 
-DEMO_TARGETS := $(foreach s,$(SCENES),$(OUT)/rrd/$(s).rrd $(OUT)/renders/$(s)/$(SHADER_$(s)).mp4 $(OUT)/sheets/$(s).png)
+DEMO_TARGETS := $(foreach s,$(SCENES),$(OUT)/logs/$(s).rrd $(OUT)/renders/$(s)/$(SHADER_$(s)).mp4 $(OUT)/sheets/$(s).png)
 demo: $(STAMP)
 	$(MAKE) --no-print-directory $(DEMO_TARGETS)
 	@echo
 	@echo "logs (MCAP):     $(OUT)/logs/*.mcap        (clothsim info $(OUT)/logs/sphere.mcap)"
-	@echo "rerun:           $(OUT)/rrd/*.rrd          (.venv/bin/rerun $(OUT)/rrd/sphere.rrd)"
+	@echo "rerun:           $(OUT)/logs/*.rrd         (.venv/bin/rerun $(OUT)/logs/sphere.rrd)"
 	@echo "videos + PNGs:   $(OUT)/renders/SCENE/SHADER.mp4 and $(OUT)/renders/SCENE/SHADER/frame_*.png"
 	@echo "shader sheets:   $(OUT)/sheets/*.png"
 
@@ -118,8 +119,8 @@ golden-images: $(STAMP)
 	$(PY) -m tests.make_golden_images
 
 chart: $(STAMP)
-	$(CLOTHSIM) study
-	cp study/error_vs_cost.png study/stability_map.png docs/images/
+	$(CLOTHSIM) study --out $(OUT)/study
+	cp $(OUT)/study/error_vs_cost.png $(OUT)/study/stability_map.png docs/images/
 
 clean:
-	rm -rf $(OUT) bench/results.json study
+	rm -rf $(OUT) bench/results.json

@@ -26,7 +26,7 @@ def register(sub, help_line: str) -> None:
     length.add_argument("--frames", type=int, metavar="N", help="frames to write, frame 0 included")
     length.add_argument("--duration", type=float, metavar="SECONDS",
                         help=f"simulated seconds (default {DEFAULT_DURATION:g})")
-    p.add_argument("--out", type=Path, metavar="LOG.mcap", help="output log (default logs/SCENE.mcap)")
+    p.add_argument("--out", type=Path, metavar="LOG.mcap", help="output log (default out/logs/SCENE.mcap)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="override a scene key, e.g. --set cloth.ks=50000 --set simulation.self_collision=false")
     p.add_argument("--integrator", choices=sorted(INTEGRATORS), help="overrides simulation.integrator")
@@ -106,7 +106,7 @@ def run(args) -> int:
     integrator = integrator_of(scene, args.integrator)
     fps = float(scene["simulation"]["frames_per_sec"])
     count = frame_count(args, fps)
-    out = args.out or Path("logs") / f"{scene_path.stem}.mcap"
+    out = args.out or Path("out") / "logs" / f"{scene_path.stem}.mcap"  # where the Makefile writes too
     choice = resolve_substeps(scene, str(scene_path), integrator, count)
     if choice is not None:
         print(f"simulation_steps auto: {choice.substeps} substeps per frame for {integrator}: {choice.reason}",

@@ -30,7 +30,7 @@ def register(sub, help_line: str) -> None:
                    help="scene files or built-in names to study instead of the built-in cases (--cases)")
     p.add_argument("--ablation", action="store_true",
                    help="instead: what each optional part of each reference scene costs and changes")
-    p.add_argument("--out", type=Path, default=Path("study"), help="output folder (default study/)")
+    p.add_argument("--out", type=Path, default=Path("out/study"), help="output folder (default out/study/)")
     p.add_argument("--cases", default=",".join(CASES), help=f"comma list of {', '.join(CASES)}")
     p.add_argument("--scenes", default=",".join(ABLATION_SCENES), help="ablation: comma list of scenes")
     p.add_argument("--integrators", default=",".join(STUDIED), help="comma list")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import rerun.blueprint as rrb
 
 from pipeline.stages.rerun_blueprint import VIEW_ASPECT, VIEW_FOV_Y, default_blueprint, sample, view_bounds
@@ -87,17 +88,45 @@ def test_colliders_are_inset_by_more_than_the_clothes_chords_sag(golden_dir):
     assert inset < 0.05 * radius
 
 
-def test_frame_1_holds_no_kernel_loading_which_info_reports(tmp_path, run_cli):
+class _Clock:
+    """A perf_counter that moves only when the test says: the first substeps this process runs cost LOAD
+    seconds (numba loading the kernels), every substep after that STEP."""
+    LOAD, STEP = 7.0, 1e-3
+
+    def __init__(self):
+        self.now, self.loaded = 100.0, False
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def charge(self, substeps: int) -> None:
+        self.now += substeps * self.STEP + (0.0 if self.loaded else self.LOAD)
+        self.loaded = True
+
+
+def test_frame_1_holds_no_kernel_loading_which_info_reports(tmp_path, monkeypatch, run_cli, pinned_grid):
+    """The kernels' load is paid before frame 0 (run_to_log warms up a spare simulator), kept in the run
+    record as warm_up_s, and printed by `clothsim info`; every frame's wall time is its own substeps only."""
+    import sim.simulator
+    from pipeline.stages.simulate import run_to_log
+    from schemas.log import LogWriter
+    clock, advance = _Clock(), sim.simulator.Simulator.advance
+
+    def timed_advance(self, count):
+        clock.charge(count)
+        advance(self, count)
+
+    monkeypatch.setattr(sim.simulator, "time", clock)
+    monkeypatch.setattr(sim.simulator.Simulator, "advance", timed_advance)
+    scene = pinned_grid(8, 5e3)
     log_path = tmp_path / "p.mcap"
-    done = run_cli("simulate", "pinned2", "--frames", "12", "--out", str(log_path), "--set",
-                   "cloth.num_width_points=16", "--set", "cloth.num_height_points=16", "--set",
-                   "cloth.pinned=[[0,0],[15,0]]", "--quiet")
-    assert done.returncode == 0, done.stderr
+    with open(log_path, "wb") as stream:
+        result = run_to_log(scene, "pinned2", 6, LogWriter(stream))
+    substeps = scene["simulation"]["simulation_steps"]
+    assert result.warm_up_s >= clock.LOAD  # the load, and the spare's own substeps
     log = open_log(log_path)
-    warm_up = float(log.run["warm_up_s"])
+    assert float(log.run["warm_up_s"]) == pytest.approx(result.warm_up_s)
     wall = [s["wall_time"] for s in log.iter_stats()]
-    median = float(np.median(wall[2:]))
-    assert warm_up > 0.05  # a fresh interpreter loads the kernels from numba's cache: tenths of a second
-    assert wall[1] < max(20 * median, 0.02), (wall[:3], median, warm_up)  # no spike at frame 1
+    assert wall[0] == 0.0 and wall[1:] == pytest.approx([substeps * clock.STEP] * 5, rel=1e-5)  # float32
     info = run_cli("info", str(log_path))
-    assert info.returncode == 0 and f"loaded in {warm_up:.2f} s before frame 0" in info.stdout
+    assert info.returncode == 0 and f"loaded in {result.warm_up_s:.2f} s before frame 0" in info.stdout

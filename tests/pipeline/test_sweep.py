@@ -212,11 +212,12 @@ def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path, repo):
                "--out", str(tmp_path), "--quiet"]
     process = subprocess.Popen(command, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while not list((tmp_path / "logs").glob("*steps=1.mcap")) and time.monotonic() < deadline:
-            time.sleep(0.2)  # the one-substep variant finishes first; the other runs on
+        # the one-substep variant finishes first while the 5000-substep one runs on (minutes), however
+        # slow the machine: wait for its log, not for a clock; a sweep that ends first fails below
+        while not list((tmp_path / "logs").glob("*steps=1.mcap")) and process.poll() is None:
+            time.sleep(0.2)
         process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=60)
+        out, err = process.communicate(timeout=300)  # a hang guard only
     finally:
         if process.poll() is None:
             process.kill()

@@ -286,24 +286,23 @@ def _golden_version():
 
 @pytest.fixture(scope="module")
 def golden_rendered(ctx):
-    from render.context import gl_version
-    recorded = _golden_version()["GL_VERSION"]
-    if gl_version(ctx) != recorded:
-        pytest.skip(f"golden images were drawn by '{recorded}', this machine has '{gl_version(ctx)}': "
-                    "regenerate with `python -m tests.make_golden_images` to compare here")
+    """Drawn here, whatever Mesa this machine has: the tolerance below absorbs rasteriser differences, and a
+    failure names both versions (mesa.json records the one that drew the goldens)."""
     return scenes.golden_images(scenes.golden_renderer(ctx))
 
 
 @pytest.mark.gl
 @pytest.mark.parametrize("shader", ["normal", "wireframe", "diffuse", "phong", "texture", "bump",
                                     "displacement", "mirror"])
-def test_golden_image(golden_rendered, shader):
+def test_golden_image(golden_rendered, shader, ctx):
     from PIL import Image
+    from render.context import gl_version
     expected = np.asarray(Image.open(scenes.IMAGE_DIR / f"{shader}.png").convert("RGB")).astype(int)
     actual = golden_rendered[shader].astype(int)
     assert actual.shape == expected.shape
     off = np.abs(actual - expected).max(axis=-1) > 8
-    assert off.mean() <= 0.005, f"{shader}: {off.mean():.2%} of pixels differ by more than 8"
+    assert off.mean() <= 0.005, (f"{shader}: {off.mean():.2%} of pixels differ by more than 8 (goldens drawn by "
+                                 f"{_golden_version()['GL_VERSION']!r}, this machine has {gl_version(ctx)!r})")
 
 
 def test_golden_images_are_small_and_all_there():
