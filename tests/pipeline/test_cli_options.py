@@ -183,3 +183,12 @@ def test_sweep_render_arg_reaches_every_tile(tmp_path):
     assert len(tiles) == 2
     for tile in tiles:
         assert tuple(np.asarray(Image.open(tile).convert("RGB"))[0, 0]) == (255, 0, 0)
+
+
+def test_study_replot_of_another_case_is_one_line(tmp_path, capsys):
+    """A results.csv of pinned2 replotted as the default cases' study would draw nothing: say so."""
+    assert main([*STUDY, "--no-stability", "--out", str(tmp_path)]) == 0
+    capsys.readouterr()
+    assert main(["study", "--replot", "--quiet", "--out", str(tmp_path), "--cases", "sphere"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no study of sphere" in err[0] and "(it holds pinned2)" in err[0], err

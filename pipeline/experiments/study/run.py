@@ -111,8 +111,14 @@ def run_study(args) -> str:
             results = read_results(args.out / "results.csv")
         except (OSError, KeyError, ValueError) as exc:
             raise UserError(f"{args.out / 'results.csv'}: cannot read for --replot: {exc}") from None
+        asked = cases
         cases = [c for c in cases if any(r["case"] == c and r["section"] == "reference" for r in results)]
         integrators = [i for i in integrators if any(r["integrator"] == i for r in results)]
+        if not cases or not integrators:  # e.g. a scene's study replotted without naming the scene again
+            held = sorted({r["case"] for r in results if r["section"] == "reference"})
+            raise UserError(f"{args.out / 'results.csv'}: no study of {', '.join(asked)} with "
+                            f"{args.integrators} to redraw (it holds {', '.join(held) or 'none'}); name the "
+                            f"scenes it studied: clothsim study SCENE ... --replot")
         substeps = sorted({r["substeps"] for r in results if r["section"] == "study"})
         runs = [r for r in results if r["section"] == "stability"]
         ks_values = sorted({r["ks"] for r in runs})
