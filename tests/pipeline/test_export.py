@@ -328,7 +328,8 @@ def test_bad_input_is_one_line_and_nothing_is_written(case, golden_dir, tmp_path
     args = ["export", str(log), "--format", fmt, "--out", str(out), "--quiet"]
     result = run_cli(*args, *(["--frames", "80:90"] if case == "bad-frames" else []))
     lines = result.stderr.strip().splitlines()
-    assert result.returncode in (1, 2) and len(lines) == 1 and lines[0].startswith("clothsim export: error: "), \
+    expected = 1 if case == "unwritable" else 2  # the machine's refusal, or the user's input
+    assert result.returncode == expected and len(lines) == 1 and lines[0].startswith("clothsim export: error: "), \
         result.stderr
     assert not out.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
