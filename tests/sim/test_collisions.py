@@ -89,6 +89,43 @@ def test_a_dropped_mass_never_ends_a_substep_below_the_plane(normal, offset, fri
     assert np.all((sim.state.positions - point) @ n < drop)  # and it did fall onto it
 
 
+def test_planes_act_before_spheres():
+    """A mass that crossed the floor into a sphere half sunk in it. Planes first: back onto the floor, then out
+    of the sphere along the radius through that point. Spheres first would push it out along the radius
+    through where it was, and the plane would then see no crossing: another point."""
+    centre, r = np.array([0.0, -0.05, 0.0]), 0.1
+    x, hit = _collide([[0.03, -0.02, 0.0]], [[0.03, 0.02, 0.0]], planes=[[0, 0, 0, 0, 1, 0, 0.0]],
+                      spheres=[[*centre, r, 0.0]])
+    on_floor = np.array([0.03, SURFACE_OFFSET, 0.0])
+    planes_first = centre + r * (on_floor - centre) / np.linalg.norm(on_floor - centre)
+    spheres_first = centre + r * np.array([0.03, 0.03, 0.0]) / np.linalg.norm([0.03, 0.03, 0.0])
+    assert hit[0] == 1 and np.allclose(x[0], planes_first, rtol=0, atol=1e-12)
+    assert np.linalg.norm(planes_first - spheres_first) > 0.01  # the order shows
+
+
+def test_the_stretch_limit_acts_after_the_colliders(make_scene):
+    """The reference's substep corrects collisions first, then stretch: a limit that pulls a mass into a
+    sphere leaves it there. A row hanging 0.5 m below its pinned row (rest 0.1 m) is pulled back along each
+    structural spring to 1.1 x 0.1 m from its pin, into small spheres placed there that it was far outside
+    before. The row is 10 m wide, so the springs along it and to the neighbouring pins (3.3 m) stay within
+    their 10 % while their masses move one after another."""
+    from sim.corrections import Corrections
+    h, cloth = 0.1, {**PARTICLES, "width": 10.0, "height": 0.1, "num_height_points": 2,
+                     "pinned": [[x, 0] for x in range(4)]}
+    pins = build_model(make_scene(cloth, {"self_collision": False})).rest_positions[:4]
+    x = build_model(make_scene(cloth, {"self_collision": False})).rest_positions.copy()
+    x[4:, 1] -= 0.5
+    direction = (x[4:] - pins) / np.linalg.norm(x[4:] - pins, axis=1, keepdims=True)
+    ends = pins + 1.1 * h * direction
+    centres = ends + [0.005, 0.0, 0.0]
+    model = build_model(make_scene(cloth, {"self_collision": False},
+                                   sphere=[{"origin": list(c), "radius": 0.02, "friction": 0.0} for c in centres]))
+    state = State(x.copy(), x.copy())
+    Corrections(model).apply(state)
+    assert np.allclose(state.positions[4:], ends, rtol=0, atol=1e-12)  # left inside, 5 mm from each centre
+    assert np.allclose(np.linalg.norm(state.positions[4:] - centres, axis=1), 0.005)
+
+
 def test_several_planes_and_spheres_all_act(make_scene):
     scene = make_scene(PARTICLES, {"self_collision": False},
                        plane=[{"point": [0, 0.5, 0], "normal": [0, 1, 0], "friction": 0.5},
