@@ -232,10 +232,10 @@ def _read_contents(log: LogReader, frame_counts: dict | None, schema_names: dict
                     raise LogError(f"{log.path}: {topic} message does not decode as clothsim's schema") from None
     if scene_msg is None or topo_msg is None:
         raise LogError(f"{log.path}: not a clothsim log (no readable {TOPIC_SCENE} and {TOPIC_TOPOLOGY})")
-    checks.check_schema_names(log.path, schema_names)
     if scene_msg.schema_version > max(READABLE_VERSIONS):
         raise LogError(f"{log.path}: written by a newer clothsim (log schema {scene_msg.schema_version}, "
                        f"this reader knows {', '.join(map(str, READABLE_VERSIONS))})")
+    checks.check_schema_names(log.path, schema_names)  # after the version: a newer log may name others
     try:
         log.scene, log.solver = json.loads(scene_msg.scene_json), json.loads(scene_msg.solver_json)
         fps = float(log.scene["simulation"]["frames_per_sec"])
