@@ -7,9 +7,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim import Simulator, build_model
-from sim.kernels.collisions import SURFACE_OFFSET, collide_objects
+from sim.kernels.collisions import collide_objects
 from sim.state import State
 
+SURFACE_OFFSET = 1e-4  # the reference's plane.cpp: a crossing mass ends this far on the side it came from
 PARTICLES = {"enable_structural": False, "enable_shearing": False, "enable_bending": False,
              "num_width_points": 4, "num_height_points": 4, "damping": 0.0}
 
@@ -53,9 +54,9 @@ def test_a_pinned_mass_inside_a_sphere_never_moves():
 def test_plane_crossing_lands_just_on_the_side_it_came_from():
     plane = [[0, 0, 0, 0, 1, 0, 0.0]]
     x, hit = _collide([[0.2, -0.05, 0.3]], [[0.1, 0.02, 0.3]], planes=plane)
-    assert hit[0] == 1 and np.allclose(x[0], [0.2, SURFACE_OFFSET, 0.3])
+    assert hit[0] == 1 and np.allclose(x[0], [0.2, SURFACE_OFFSET, 0.3], rtol=0, atol=1e-12)
     x, _ = _collide([[0.2, 0.05, 0.3]], [[0.1, -0.02, 0.3]], planes=plane)  # from below: stays below
-    assert np.allclose(x[0], [0.2, -SURFACE_OFFSET, 0.3])
+    assert np.allclose(x[0], [0.2, -SURFACE_OFFSET, 0.3], rtol=0, atol=1e-12)
     x, hit = _collide([[0.2, 0.05, 0.3]], [[0.1, 0.02, 0.3]], planes=plane)  # no crossing
     assert hit[0] == 0
     x, hit = _collide([[0.2, 0.0, 0.3]], [[0.1, 0.02, 0.3]], planes=plane)  # exactly on it is the positive side
