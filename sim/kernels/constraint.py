@@ -4,20 +4,36 @@ The reference's pass is sequential in creation order: a fixed spring's new posit
 spring. It stays so. Each spring has a slot 6 * owner + direction, monotone in creation order, so the pass
 walks the masses in index order and each mass's slots in turn. (A screened walk that visited only springs
 over the limit measured no faster at 50x50 and 128x128, even with no spring over it, and was dropped.)
+
+On several threads the rows go as a wavefront (wavefront_share), with the same bytes out. The springs of the
+owner at column c of row y touch columns c-2..c+1 of rows y, y-1 and y-2 only. So a block of owners of row y
+may run once row y-1 is done REACH columns past the block: every spring the sequential pass runs before the
+block and that shares a mass with it is then done, and the row y-1 springs still running share no mass with
+it (rows y-2 and earlier are further ahead still). Any two springs that share a mass thus run in creation
+order, and the rest commute. Rows are claimed in order by whichever thread is free, and a row waits only for
+the one before, which a running thread holds: no thread can wait for itself.
 """
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from sim.kernels.atomics import fetch_add, load_acquire, store_release
 
 MAX_STRETCH = 1.1
 SLOTS = 6  # springs a mass can own (sim.kernels.springs.DIRECTIONS)
+REACH = 3  # a row's block waits until the row before is done this many columns past the block's end
+LINE_GAP = 3  # ... and this many more: the two threads then write no 64-byte cache line both (3 masses: 72 bytes)
+COLUMN_BLOCK = 64  # owners a thread runs between two looks at the row before (and one publication of its own)
 
 
 class StretchTables(NamedTuple):
     partner: np.ndarray  # (6N,) int32: the partner of slot 6*owner + direction, -1 if none or both pinned
     limit: np.ndarray  # (6N,) float64: max_stretch * rest length
     limit2: np.ndarray  # (6N,) float64: limit**2 shrunk by 1e-12, a safe screen before the sqrt
+    width: int  # masses a row (the grid's num_width_points)
+    progress: np.ndarray  # (rows,) int64: the wavefront's owners done per row
+    next_row: np.ndarray  # (1,) int64: the wavefront's next row to claim
 
 
 def stretch_tables(springs, rest, pinned, num_width_points, directions, max_stretch=MAX_STRETCH):
@@ -38,7 +54,8 @@ def stretch_tables(springs, rest, pinned, num_width_points, directions, max_stre
     limit = np.zeros(SLOTS * n)
     limit[slot] = max_stretch * rest
     limit2 = limit * limit * (1.0 - 1e-12)
-    return StretchTables(table_partner, limit, limit2)
+    return StretchTables(table_partner, limit, limit2, int(num_width_points),
+                         np.zeros(n // num_width_points, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
 @njit(cache=True, error_model="numpy")
@@ -63,7 +80,13 @@ def _excess(ax, ay, az, bx, by, bz, limit, limit2, a_pinned, b_pinned):
 
 @njit(cache=True, error_model="numpy")
 def plain_pass(x, pinned, partner, limit, limit2):
-    """Every spring that takes part, in creation order: owner by owner, in slot order. The owner's position
+    """Every spring that takes part, in creation order (owner_range over every owner)."""
+    return owner_range(x, pinned, partner, limit, limit2, 0, x.shape[0])
+
+
+@njit(cache=True, error_model="numpy")
+def owner_range(x, pinned, partner, limit, limit2, a0, a1):
+    """The springs of owners a0..a1-1, in creation order: owner by owner, in slot order. The owner's position
     stays in registers across its springs (a correction updates them and x; its partners are earlier masses,
     so no other spring moves it meanwhile), so a spring loads only its partner, and the pinned flags only when
     it needs a correction. The slot tables are read as (N, 6) so that every index is provably non-negative (no
@@ -73,7 +96,7 @@ def plain_pass(x, pinned, partner, limit, limit2):
     limit = limit.reshape((n, SLOTS))
     limit2 = limit2.reshape((n, SLOTS))
     corrected = 0
-    for a in range(n):
+    for a in range(a0, a1):
         ax, ay, az = x[a, 0], x[a, 1], x[a, 2]
         for d in range(SLOTS):
             b = partner[a, d]
@@ -107,6 +130,43 @@ def stretch_pass(x, pinned, tables):
     """The sequential pass in creation order over StretchTables. Split the excess half and half, give it all
     to the free end when one end is pinned. Returns the number of springs corrected."""
     return plain_pass(x, pinned, tables.partner, tables.limit, tables.limit2)
+
+
+@njit(cache=True, error_model="numpy")
+def wavefront_share(x, pinned, partner, limit, limit2, width, progress, next_row):
+    """One thread's part of the wavefront (see the module's notes): claim rows in order, run each in blocks
+    of COLUMN_BLOCK owners, each once the row before is far enough ahead. Returns the springs corrected."""
+    rows = progress.shape[0]
+    corrected = 0
+    while True:
+        row = fetch_add(next_row, 0, 1)
+        if row >= rows:
+            return corrected
+        for b0 in range(0, width, COLUMN_BLOCK):
+            b1 = min(b0 + COLUMN_BLOCK, width)
+            if row > 0:
+                need = min(b1 + REACH + LINE_GAP, width)
+                while load_acquire(progress, row - 1) < need:  # the row before's holder is running
+                    pass
+            corrected += owner_range(x, pinned, partner, limit, limit2, row * width + b0, row * width + b1)
+            store_release(progress, row, b1)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def stretch_pass_shared(x, pinned, tables, chunks):
+    """stretch_pass, as a wavefront of rows on `chunks` threads when chunks > 1 (inlined into a parallel
+    function; elsewhere the shares run one after another, the first taking every row): the same result."""
+    if chunks <= 1 or tables.progress.shape[0] < 2:
+        return plain_pass(x, pinned, tables.partner, tables.limit, tables.limit2)
+    partner, limit, limit2, width = tables.partner, tables.limit, tables.limit2, tables.width
+    progress, next_row = tables.progress, tables.next_row
+    progress[:] = 0
+    next_row[0] = 0
+    corrected = 0
+    for part in prange(chunks):
+        corrected += wavefront_share(x=x, pinned=pinned, partner=partner, limit=limit, limit2=limit2, width=width,
+                                     progress=progress, next_row=next_row)
+    return corrected
 
 
 @njit(cache=True, error_model="numpy")

@@ -7,10 +7,10 @@ collision never creates a false neighbour.
 
 The reference's rule visits masses in index order and each moves at once, so later masses see it. With only
 its own box looked at, a mass reads and moves nothing outside that box: boxes are independent and only the
-order inside each matters. own_box_runs therefore walks bucket by bucket over a contiguous copy of the bucket's
-positions (index order within it, as the reference), finds each mass's candidates closer than 2*thickness with
-a branch-free loop that vectorises, and takes the reference's ordered sum only where there are any: the same
-result, bit for bit, as the mass-by-mass walk. Buckets share no mass, so threads can take a share each.
+order inside each matters. sim.kernels.own_box therefore lays the buckets out side by side and moves the first
+mass of many buckets at once, then the second, ...: each sum in the reference's index order, the same result
+bit for bit as the mass-by-mass walk, with the square roots and divisions vectorised. Buckets share no mass,
+so threads can take a share each.
 
 With "neighbours" a mass also sees the 26 boxes around, so the global index order matters: neighbour_pass
 keeps the mass-by-mass walk, but first screens, at the positions the hash was built from, which masses have any
@@ -25,8 +25,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from sim.kernels.bucket_walk import own_box_runs, run_work, split_runs
+from sim.kernels.own_box import LevelTables, lay_out, level_share, level_tables, push, write_back
+
 KEY_BITS = 21  # per box coordinate: keys are exact for clouds under 2**21 boxes (~100 km) across
 KEY_MASK = (1 << KEY_BITS) - 1
+LEVELS_MIN_MASSES = 64 * 64  # below, the own-box pass goes bucket by bucket (sim.kernels.bucket_walk)
 
 
 @njit(cache=True, error_model="numpy")
@@ -61,26 +65,33 @@ class HashTables(NamedTuple):
     bucket_of: np.ndarray  # (n,) int64
     bucket_start: np.ndarray  # (B + 1,) int64
     bucket_items: np.ndarray  # (n,) int64: masses by bucket, index order within one
-    local: np.ndarray  # (3, n) the own-box pass: positions, keys and candidate flags in bucket order
+    runs: np.ndarray  # (n + 1,) int64: the non-empty buckets
+    levels_on: bool  # the own-box pass in the level layout (sim.kernels.own_box), else bucket by bucket
+    local: np.ndarray  # (3, n) bucket by bucket (sim.kernels.bucket_walk): positions, keys, candidate flags
     local_keys: np.ndarray  # (n,) int64
     local_hits: np.ndarray  # (n,) int64
-    runs: np.ndarray  # (n + 1,) int64: the non-empty buckets, and their cumulative pair work
-    work: np.ndarray  # (n + 1,) int64
+    work: np.ndarray  # (n + 1,) int64: the runs' cumulative pair work
     flagged: np.ndarray  # (n,) uint8: the "neighbours" screen
     dirty: np.ndarray  # (B,) uint8
     last_moved: np.ndarray  # (1,) int64: masses the last pass moved, whether the next one screens
+    levels: LevelTables  # the own-box pass's level-major layout (sim.kernels.own_box)
 
 
-def hash_tables(n: int, buckets: int | None = None) -> HashTables:
-    """Tables for n masses; `buckets` (default table_size(n), a power of two) only for tests of shared buckets."""
+def hash_tables(n: int, buckets: int | None = None, levels: bool | None = None) -> HashTables:
+    """Tables for n masses; `buckets` (default table_size(n), a power of two) only for tests of shared buckets;
+    levels: the own-box pass's layout (default: the level layout from LEVELS_MIN_MASSES masses on)."""
     table = table_size(n) if buckets is None else buckets
+    levels = n >= LEVELS_MIN_MASSES if levels is None else bool(levels)
     return HashTables(cells=np.zeros((n, 3), dtype=np.int64), keys=np.zeros(n, dtype=np.int64),
                       bucket_of=np.zeros(n, dtype=np.int64), bucket_start=np.zeros(table + 1, dtype=np.int64),
-                      bucket_items=np.zeros(n, dtype=np.int64), local=np.zeros((3, n)),
-                      local_keys=np.zeros(n, dtype=np.int64), local_hits=np.zeros(n, dtype=np.int64),
-                      runs=np.zeros(n + 1, dtype=np.int64), work=np.zeros(n + 1, dtype=np.int64),
+                      bucket_items=np.zeros(n, dtype=np.int64), runs=np.zeros(n + 1, dtype=np.int64),
+                      levels_on=levels, local=np.zeros((3, n if not levels else 1)),
+                      local_keys=np.zeros(n if not levels else 1, dtype=np.int64),
+                      local_hits=np.zeros(n if not levels else 1, dtype=np.int64),
+                      work=np.zeros(n + 1 if not levels else 1, dtype=np.int64),
                       flagged=np.zeros(n, dtype=np.uint8), dirty=np.zeros(table, dtype=np.uint8),
-                      last_moved=np.zeros(1, dtype=np.int64))
+                      last_moved=np.zeros(1, dtype=np.int64),
+                      levels=level_tables(n if levels else 1))
 
 
 class SelfCollisionArgs(NamedTuple):
@@ -123,118 +134,19 @@ def build_hash(x, box, cells, keys, bucket_of, bucket_start, bucket_items):
 
 
 @njit(cache=True, error_model="numpy")
-def _correction(xi, yi, zi, xj, yj, zj, min_dist, min_dist2):
-    """The reference's push of mass i away from a mass j closer than 2*thickness (valid, gap * unit, ...).
-    A mass at the very same spot has no direction and is skipped."""
-    dx = xi - xj
-    dy = yi - yj
-    dz = zi - zj
-    d2 = dx * dx + dy * dy + dz * dz
-    if d2 >= min_dist2 or d2 == 0.0:
-        return False, 0.0, 0.0, 0.0
-    d = np.sqrt(d2)
-    if not d < min_dist:
-        return False, 0.0, 0.0, 0.0
-    gap = min_dist - d
-    return True, dx / d * gap, dy / d * gap, dz / d * gap
-
-
-@njit(cache=True, error_model="numpy")
-def bucket_runs(bucket_of, bucket_start, bucket_items, runs, work):
-    """The non-empty buckets in table order: run r holds bucket_items[runs[r]:runs[r + 1]]; work[r] is the
-    pair checks of runs 0..r (sum of k * k), to split them evenly between threads. Returns the run count."""
+def bucket_runs(bucket_of, bucket_start, bucket_items, runs):
+    """The non-empty buckets in table order: run r holds bucket_items[runs[r]:runs[r + 1]]. Returns the run
+    count."""
     n = bucket_items.shape[0]
     r = 0
     start = 0
-    total = 0
     while start < n:
         end = bucket_start[bucket_of[bucket_items[start]] + 1]
         runs[r] = start
-        k = end - start
-        if k > 1:
-            total += k * k
-        work[r] = total
         r += 1
         start = end
     runs[r] = n
     return r
-
-
-@njit(cache=True, error_model="numpy")
-def split_runs(work, run_count, part, parts):
-    """The first run of part `part` of `parts` with about equal work (part == parts gives run_count)."""
-    if part >= parts:
-        return run_count
-    if part <= 0 or run_count == 0:
-        return 0
-    goal = work[run_count - 1] * part / parts
-    lo, hi = 0, run_count  # the first run whose cumulative work reaches the goal, by bisection
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if work[mid] < goal:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@njit(cache=True, error_model="numpy")
-def own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, r0, r1, local, local_keys, local_hits):
-    """The reference rule (own box only) for runs r0..r1-1 (see bucket_runs); runs of different calls share no
-    mass, so calls may go in parallel. local (3, n) float64, local_keys and local_hits (n,) int64 are scratch
-    for the positions, keys and a mass's candidates, in bucket order. Returns the number of masses moved.
-    (A screen that finds each bucket's close pairs first, each pair once, measured slower: the loops are
-    short. Keeping the candidates found by the first loop cut the dense pass of a folded cloth by 30 %.)"""
-    min_dist2 = min_dist * min_dist
-    lx, ly, lz, lk = local[0], local[1], local[2], local_keys
-    for e in range(runs[r0], runs[r1]):  # each bucket's masses side by side
-        i = bucket_items[e]
-        lx[e], ly[e], lz[e] = x[i, 0], x[i, 1], x[i, 2]
-        lk[e] = keys[i]
-    moved = 0
-    base = runs[r0]
-    for r in range(r0, r1):
-        start, end = runs[r], runs[r + 1]
-        k = end - start
-        if k < 2:  # alone in its bucket
-            continue
-        # views from 0: indices the compiler sees are non-negative (no wrap-around test), so loops vectorise
-        bx, by, bz, bk = lx[start:end], ly[start:end], lz[start:end], lk[start:end]
-        bh = local_hits[base:base + k]  # the start of this call's own range, reused: it stays in cache
-        for a in range(k):
-            i = bucket_items[start + a]
-            if pinned[i]:
-                continue
-            xa, ya, za, ka = bx[a], by[a], bz[a], bk[a]
-            near = 0
-            for c in range(k):  # branch-free; most masses stop here
-                dx = xa - bx[c]
-                dy = ya - by[c]
-                dz = za - bz[c]
-                d2 = dx * dx + dy * dy + dz * dz
-                hit = (d2 < min_dist2) & (d2 != 0.0) & (bk[c] == ka)
-                bh[c] = hit
-                near += hit
-            if near == 0:
-                continue
-            cx, cy, cz = 0.0, 0.0, 0.0
-            count = 0
-            for c in range(k):  # the reference's sum over those candidates, in index order
-                if not bh[c]:
-                    continue
-                hit, px, py, pz = _correction(xa, ya, za, bx[c], by[c], bz[c], min_dist, min_dist2)
-                if hit:
-                    cx += px
-                    cy += py
-                    cz += pz
-                    count += 1
-            if count > 0:
-                bx[a] = xa + cx / count / substeps
-                by[a] = ya + cy / count / substeps
-                bz[a] = za + cz / count / substeps
-                x[i, 0], x[i, 1], x[i, 2] = bx[a], by[a], bz[a]
-                moved += 1
-    return moved
 
 
 @njit(cache=True, error_model="numpy")
@@ -293,7 +205,7 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
                         j = bucket_items[e]
                         if j == i or keys[j] != key:
                             continue
-                        hit, px, py, pz = _correction(xi, yi, zi, x[j, 0], x[j, 1], x[j, 2], min_dist, min_dist2)
+                        hit, px, py, pz = push(xi, yi, zi, x[j, 0], x[j, 1], x[j, 2], min_dist, min_dist2)
                         if hit:
                             cx += px
                             cy += py
@@ -313,6 +225,23 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _level_pass(x, pinned, keys, bucket_items, runs, run_count, lv, min_dist, substeps, chunks):
+    """The own-box pass in the level layout (sim.kernels.own_box), its blocks in `chunks` shares."""
+    largest = lay_out(x, pinned, keys, bucket_items, runs, run_count, lv)
+    lx, ly, lz, lk, lp, lm, cx, cy, cz, cn = lv.lx, lv.ly, lv.lz, lv.lk, lv.lp, lv.lm, lv.cx, lv.cy, lv.cz, lv.cn
+    size_count, group_offset = lv.size_count, lv.group_offset
+    moved = 0
+    for part in prange(chunks):  # buckets share no mass: the shares are independent
+        moved += level_share(lx=lx, ly=ly, lz=lz, lk=lk, lp=lp, cx=cx, cy=cy, cz=cz, cn=cn, size_count=size_count,
+                             group_offset=group_offset, largest=largest, part=part, parts=chunks, min_dist=min_dist,
+                             substeps=substeps)
+    for part in prange(chunks):
+        write_back(x=x, lx=lx, ly=ly, lz=lz, lm=lm, group_offset=group_offset, largest=largest, part=part,
+                   parts=chunks)
+    return moved
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def self_collision_pass(x, pinned, args, chunks):
     """One pass: build the hash from x, then move each mass by the average of the corrections that would put
     it 2*thickness from every closer mass in its box (with neighbours, the 27 boxes around), divided by the
@@ -321,20 +250,26 @@ def self_collision_pass(x, pinned, args, chunks):
     substep loops inline it). Returns the number of masses moved."""
     h = args.tables
     cells, keys, bucket_of, bucket_start, bucket_items = h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items
-    local, local_keys, local_hits, runs, work = h.local, h.local_keys, h.local_hits, h.runs, h.work
+    runs = h.runs
     min_dist, substeps = 2.0 * args.thickness, args.substeps
     build_hash(x, args.box, cells, keys, bucket_of, bucket_start, bucket_items)
     if args.neighbours:
         moved = neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items,
                                h.flagged, h.dirty, screen_worthwhile(x.shape[0], h.last_moved[0]))
     else:
-        run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs, work)
-        moved = 0
-        for part in prange(chunks):  # buckets share no mass: the shares are independent
-            moved += own_box_runs(x=x, pinned=pinned, min_dist=min_dist, substeps=substeps, keys=keys,
-                                  bucket_items=bucket_items, runs=runs, r0=split_runs(work, run_count, part, chunks),
-                                  r1=split_runs(work, run_count, part + 1, chunks), local=local,
-                                  local_keys=local_keys, local_hits=local_hits)
+        run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs)
+        if h.levels_on:
+            moved = _level_pass(x, pinned, keys, bucket_items, runs, run_count, h.levels, min_dist, substeps, chunks)
+        else:
+            local, local_keys, local_hits, work = h.local, h.local_keys, h.local_hits, h.work
+            run_work(runs, run_count, work)
+            moved = 0
+            for part in prange(chunks):  # buckets share no mass: the shares are independent
+                moved += own_box_runs(x=x, pinned=pinned, min_dist=min_dist, substeps=substeps, keys=keys,
+                                      bucket_items=bucket_items, runs=runs,
+                                      r0=split_runs(work, run_count, part, chunks),
+                                      r1=split_runs(work, run_count, part + 1, chunks), local=local,
+                                      local_keys=local_keys, local_hits=local_hits)
     h.last_moved[0] = moved
     return moved
 

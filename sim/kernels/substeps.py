@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from sim.kernels.collisions import Colliders, collide
-from sim.kernels.constraint import StretchTables, stretch_pass
+from sim.kernels.constraint import StretchTables, stretch_pass_shared
 from sim.kernels.self_collision import SelfCollisionArgs, self_collision_pass
 from sim.kernels.springs import PAD, forces_verlet_blocks, to_planes_row
 
@@ -44,14 +44,14 @@ class CorrectionArgs(NamedTuple):
 @njit(cache=True, error_model="numpy", inline="always")
 def apply_corrections(x, x_last, args, chunks):
     """Self-collision, objects, stretch limit on (x, x_last) just moved by the integrator, adding to
-    args.counters; the own-box self-collision in `chunks` shares."""
+    args.counters; the own-box self-collision in `chunks` shares, the stretch limit a wavefront of `chunks`."""
     counters = args.counters
     if args.self_collision.on:
         counters[SELF_CONTACTS] += self_collision_pass(x, args.pinned, args.self_collision, chunks)
     if args.colliders.has_objects:
         counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders)
     if args.stretch_limit:
-        args.last_corrected[0] = stretch_pass(x, args.pinned, args.stretch)
+        args.last_corrected[0] = stretch_pass_shared(x, args.pinned, args.stretch, chunks)
         counters[CONSTRAINT_CORRECTIONS] += args.last_corrected[0]
 
 
@@ -93,7 +93,8 @@ def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corre
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
-CALLEE_FILES = ("collisions.py", "constraint.py", "self_collision.py", "springs.py")
+CALLEE_FILES = ("atomics.py", "bucket_walk.py", "collisions.py", "constraint.py", "own_box.py", "self_collision.py",
+                "springs.py")
 
 
 def _drop_stale_cache() -> None:

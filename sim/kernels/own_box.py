@@ -1,0 +1,222 @@
+"""The reference's own-box self-collision, laid out so that its square roots and divisions vectorise.
+
+In the reference's rule a mass sees only the masses of its own box, in index order, and moves at once: within
+a bucket (sim.kernels.self_collision's hash) the k-th mass's sum needs the moved positions of the masses
+before it, so one bucket's masses go one after another. Different buckets share no mass, though. So the
+buckets are grouped by their mass count k, and each group is stored level-major: entry (c, j) holds the c-th
+mass (index order) of the group's j-th bucket, at offset + c * m + j for the group's m buckets. Level s of a
+group then moves the s-th mass of all m buckets at once, with loops over j that are long and contiguous: for
+each candidate level c in index order, every bucket's push is computed side by side (the same operations as the
+reference's, so the same bits), and each bucket's sum takes the hits in c order, exactly the reference's
+summation order. (Walked bucket by bucket, these loops run over k ~ 8 masses, too short to vectorise: at 128²
+that walk spent three quarters of its time on the scalar square roots and divisions.)
+
+A level whose masses have no candidate closer than 2*thickness (a flat cloth at the reference's 50², whose
+grid spacing is larger than that) costs one cheap screening loop per candidate level and nothing else.
+Threads take a share of every group's buckets: the shares share no mass."""
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+VECTOR_MIN = 8  # narrower blocks go bucket by bucket
+BLOCK = 64  # buckets side by side: a block of 9-mass buckets (positions and keys) stays in the L1 cache
+
+
+@njit(cache=True, error_model="numpy")
+def push(xi, yi, zi, xj, yj, zj, min_dist, min_dist2):
+    """The reference's push of mass i away from a mass j closer than 2*thickness (valid, gap * unit, ...).
+    A mass at the very same spot has no direction and is skipped."""
+    dx = xi - xj
+    dy = yi - yj
+    dz = zi - zj
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 >= min_dist2 or d2 == 0.0:
+        return False, 0.0, 0.0, 0.0
+    d = np.sqrt(d2)
+    if not d < min_dist:
+        return False, 0.0, 0.0, 0.0
+    gap = min_dist - d
+    return True, dx / d * gap, dy / d * gap, dz / d * gap
+
+
+class LevelTables(NamedTuple):
+    """Scratch for n masses, allocated once (sim.corrections.Corrections)."""
+    lx: np.ndarray  # (n,) positions, keys, pinned flags and mass indices in the level-major layout
+    ly: np.ndarray
+    lz: np.ndarray
+    lk: np.ndarray  # (n,) int64
+    lp: np.ndarray  # (n,) uint8
+    lm: np.ndarray  # (n,) int64
+    cx: np.ndarray  # (n,) one level's sums and hit counts, per bucket of a block (at the block's entries)
+    cy: np.ndarray
+    cz: np.ndarray
+    cn: np.ndarray  # (n,) int64
+    size_count: np.ndarray  # (n + 2,) int64: buckets of each mass count
+    group_offset: np.ndarray  # (n + 2,) int64: where each count's group starts in the layout
+    group_fill: np.ndarray  # (n + 2,) int64: scratch while laying out
+
+
+def level_tables(n: int) -> LevelTables:
+    f, i = (lambda: np.zeros(n)), (lambda: np.zeros(n, dtype=np.int64))
+    return LevelTables(lx=f(), ly=f(), lz=f(), lk=i(), lp=np.zeros(n, dtype=np.uint8), lm=i(), cx=f(), cy=f(), cz=f(), cn=i(), size_count=np.zeros(n + 2, dtype=np.int64),
+                       group_offset=np.zeros(n + 2, dtype=np.int64), group_fill=np.zeros(n + 2, dtype=np.int64))
+
+
+@njit(cache=True, error_model="numpy")
+def lay_out(x, pinned, keys, bucket_items, runs, run_count, t):
+    """Copy the masses of every bucket with two or more into the level-major layout (runs: see
+    sim.kernels.self_collision.bucket_runs). Returns the largest mass count (0: no bucket has two)."""
+    size_count, group_offset, fill = t.size_count, t.group_offset, t.group_fill
+    largest = 0
+    for r in range(run_count):
+        k = runs[r + 1] - runs[r]
+        if k > largest:
+            largest = k
+    size_count[:largest + 1] = 0
+    for r in range(run_count):
+        size_count[runs[r + 1] - runs[r]] += 1
+    total = 0
+    for k in range(2, largest + 1):
+        group_offset[k] = total
+        fill[k] = 0
+        total += k * size_count[k]
+    group_offset[largest + 1] = total
+    for r in range(run_count):
+        start = runs[r]
+        k = runs[r + 1] - start
+        if k < 2:
+            continue
+        j = fill[k]
+        fill[k] = j + 1
+        block, jj = divmod(j, BLOCK)
+        width = min(BLOCK, size_count[k] - block * BLOCK)
+        e = group_offset[k] + block * BLOCK * k + jj
+        for c in range(k):
+            i = bucket_items[start + c]
+            t.lx[e], t.ly[e], t.lz[e] = x[i, 0], x[i, 1], x[i, 2]
+            t.lk[e], t.lp[e], t.lm[e] = keys[i], pinned[i], i
+            e += width
+    return largest if largest >= 2 else 0
+
+
+@njit(cache=True, error_model="numpy")
+def _narrow_block(bx, by, bz, bk, bp, k, w, min_dist, min_dist2, substeps):
+    """_block for a block too narrow to vectorise (few buckets of this mass count, as in a folded cloth): bucket
+    by bucket, mass by mass, as the reference."""
+    moved = 0
+    for j in range(w):
+        for s in range(k):
+            if bp[s, j]:
+                continue
+            xs, ys, zs, ks = bx[s, j], by[s, j], bz[s, j], bk[s, j]
+            near = 0
+            for c in range(k):  # most masses stop after this screen
+                dx = xs - bx[c, j]
+                dy = ys - by[c, j]
+                dz = zs - bz[c, j]
+                d2 = dx * dx + dy * dy + dz * dz
+                near += (d2 < min_dist2) & (d2 != 0.0) & (bk[c, j] == ks)
+            if near == 0:
+                continue
+            sx, sy, sz = 0.0, 0.0, 0.0
+            count = 0
+            for c in range(k):
+                if bk[c, j] != ks:
+                    continue
+                hit, px, py, pz = push(xs, ys, zs, bx[c, j], by[c, j], bz[c, j], min_dist, min_dist2)
+                if hit:
+                    sx += px
+                    sy += py
+                    sz += pz
+                    count += 1
+            if count > 0:
+                bx[s, j] = xs + sx / count / substeps
+                by[s, j] = ys + sy / count / substeps
+                bz[s, j] = zs + sz / count / substeps
+                moved += 1
+    return moved
+
+
+@njit(cache=True, error_model="numpy")
+def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, substeps):
+    """The reference's pass over one block: w buckets of k masses from entry e, (k, w) level-major. Returns the
+    number of masses moved."""
+    size = k * w
+    bx = lx[e:e + size].reshape((k, w))
+    by = ly[e:e + size].reshape((k, w))
+    bz = lz[e:e + size].reshape((k, w))
+    bk = lk[e:e + size].reshape((k, w))
+    bp = lp[e:e + size].reshape((k, w))
+    sx, sy, sz, sn = cx[e:e + w], cy[e:e + w], cz[e:e + w], cn[e:e + w]
+    if w < VECTOR_MIN:
+        return _narrow_block(bx, by, bz, bk, bp, k, w, min_dist, min_dist2, substeps)
+    moved = 0
+    for s in range(k):  # the s-th mass of every bucket at once
+        near = 0
+        for c in range(k):  # the screen: cheap, branch-free
+            for j in range(w):
+                dx = bx[s, j] - bx[c, j]
+                dy = by[s, j] - by[c, j]
+                dz = bz[s, j] - bz[c, j]
+                d2 = dx * dx + dy * dy + dz * dz
+                near += (d2 < min_dist2) & (d2 != 0.0) & (bk[c, j] == bk[s, j])
+        if near == 0:
+            continue
+        for j in range(w):
+            sx[j] = 0.0
+            sy[j] = 0.0
+            sz[j] = 0.0
+            sn[j] = 0
+        for c in range(k):  # candidates in index order: each bucket's sum is the reference's
+            for j in range(w):  # the reference's push (push), side by side
+                dx = bx[s, j] - bx[c, j]
+                dy = by[s, j] - by[c, j]
+                dz = bz[s, j] - bz[c, j]
+                d2 = dx * dx + dy * dy + dz * dz
+                d = np.sqrt(d2)
+                gap = min_dist - d
+                px = dx / d * gap
+                py = dy / d * gap
+                pz = dz / d * gap
+                hit = (d2 < min_dist2) & (d2 != 0.0) & (bk[c, j] == bk[s, j]) & (d < min_dist)
+                # a blend, not a branch; a miss leaves the sum as it was (not + 0.0, which would turn -0.0 to 0.0)
+                sx[j] = sx[j] + px if hit else sx[j]
+                sy[j] = sy[j] + py if hit else sy[j]
+                sz[j] = sz[j] + pz if hit else sz[j]
+                sn[j] += hit
+        for j in range(w):
+            count = sn[j]
+            if count > 0 and not bp[s, j]:
+                bx[s, j] = bx[s, j] + sx[j] / count / substeps
+                by[s, j] = by[s, j] + sy[j] / count / substeps
+                bz[s, j] = bz[s, j] + sz[j] / count / substeps
+                moved += 1
+    return moved
+
+
+@njit(cache=True, error_model="numpy")
+def level_share(lx, ly, lz, lk, lp, cx, cy, cz, cn, size_count, group_offset, largest, part, parts, min_dist,
+                substeps):
+    """Share `part` of `parts` of every group's blocks, over LevelTables' arrays (passed one by one: a
+    parallel loop cannot take a tuple this long). Returns the number of masses moved."""
+    min_dist2 = min_dist * min_dist
+    moved = 0
+    for k in range(2, largest + 1):
+        m = size_count[k]
+        blocks = (m + BLOCK - 1) // BLOCK
+        for b in range(blocks * part // parts, blocks * (part + 1) // parts):
+            moved += _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, group_offset[k] + b * BLOCK * k, k,
+                            min(BLOCK, m - b * BLOCK), min_dist, min_dist2, substeps)
+    return moved
+
+
+@njit(cache=True, error_model="numpy")
+def write_back(x, lx, ly, lz, lm, group_offset, largest, part, parts):
+    """The laid-out positions back into x, for share `part` of the layout's entries."""
+    if largest < 2:
+        return
+    total = group_offset[largest + 1]
+    for e in range(total * part // parts, total * (part + 1) // parts):
+        i = lm[e]
+        x[i, 0], x[i, 1], x[i, 2] = lx[e], ly[e], lz[e]
