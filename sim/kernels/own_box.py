@@ -20,6 +20,8 @@ import numpy as np
 from numba import njit
 
 VECTOR_MIN = 8  # narrower blocks go bucket by bucket
+VECTOR_MAX_MASSES = 12  # ... and so do buckets of more masses (a folded cloth): of their many candidates few are
+# close, and the bucket-by-bucket walk takes the square root and divisions only for those
 BLOCK = 64  # buckets side by side: a block of 9-mass buckets (positions and keys) stays in the L1 cache
 
 
@@ -64,6 +66,35 @@ def level_tables(n: int) -> LevelTables:
 
 
 @njit(cache=True, error_model="numpy")
+def screen_levels(n, last_moved):
+    """Screen each level for candidates when the last pass moved under half the masses: on a cloth finer than
+    the reference's 50² nearly every mass has a neighbour within 2*thickness, and the screen only costs (the
+    result is the same either way: a level the screen skips has nothing to move)."""
+    return 2 * last_moved < n
+
+
+@njit(cache=True, error_model="numpy")
+def levels_worthwhile(runs, run_count, size_count):
+    """Whether most masses with company sit in buckets the vectorised blocks take (VECTOR_MAX_MASSES or fewer,
+    in groups of at least BLOCK buckets), as on a flat or gently curved cloth finer than the reference's 50²:
+    otherwise (a folded cloth's crowded buckets of every count) the bucket-by-bucket walk is faster. Leaves the
+    bucket counts per mass count in size_count."""
+    largest = 0
+    for r in range(run_count):
+        largest = max(largest, runs[r + 1] - runs[r])
+    size_count[:largest + 1] = 0
+    for r in range(run_count):
+        size_count[runs[r + 1] - runs[r]] += 1
+    vector, crowded = 0, 0
+    for k in range(2, largest + 1):
+        if k <= VECTOR_MAX_MASSES and size_count[k] >= BLOCK:
+            vector += k * size_count[k]
+        else:
+            crowded += k * size_count[k]
+    return vector >= 3 * crowded
+
+
+@njit(cache=True, error_model="numpy")
 def lay_out(x, pinned, keys, bucket_items, runs, run_count, t):
     """Copy the masses of every bucket with two or more into the level-major layout (runs: see
     sim.kernels.self_collision.bucket_runs). Returns the largest mass count (0: no bucket has two)."""
@@ -102,8 +133,8 @@ def lay_out(x, pinned, keys, bucket_items, runs, run_count, t):
 
 @njit(cache=True, error_model="numpy")
 def _narrow_block(bx, by, bz, bk, bp, k, w, min_dist, min_dist2, substeps):
-    """_block for a block too narrow to vectorise (few buckets of this mass count, as in a folded cloth): bucket
-    by bucket, mass by mass, as the reference."""
+    """_block for a block too narrow to vectorise (few buckets of this mass count) or of crowded buckets (a
+    folded cloth): bucket by bucket, mass by mass, as the reference."""
     moved = 0
     for j in range(w):
         for s in range(k):
@@ -139,9 +170,9 @@ def _narrow_block(bx, by, bz, bk, bp, k, w, min_dist, min_dist2, substeps):
 
 
 @njit(cache=True, error_model="numpy")
-def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, substeps):
-    """The reference's pass over one block: w buckets of k masses from entry e, (k, w) level-major. Returns the
-    number of masses moved."""
+def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, substeps, screen):
+    """The reference's pass over one block: w buckets of k masses from entry e, (k, w) level-major; screen:
+    first look whether a level has any candidate at all. Returns the number of masses moved."""
     size = k * w
     bx = lx[e:e + size].reshape((k, w))
     by = ly[e:e + size].reshape((k, w))
@@ -149,20 +180,21 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
     bk = lk[e:e + size].reshape((k, w))
     bp = lp[e:e + size].reshape((k, w))
     sx, sy, sz, sn = cx[e:e + w], cy[e:e + w], cz[e:e + w], cn[e:e + w]
-    if w < VECTOR_MIN:
+    if w < VECTOR_MIN or k > VECTOR_MAX_MASSES:
         return _narrow_block(bx, by, bz, bk, bp, k, w, min_dist, min_dist2, substeps)
     moved = 0
     for s in range(k):  # the s-th mass of every bucket at once
-        near = 0
-        for c in range(k):  # the screen: cheap, branch-free
-            for j in range(w):
-                dx = bx[s, j] - bx[c, j]
-                dy = by[s, j] - by[c, j]
-                dz = bz[s, j] - bz[c, j]
-                d2 = dx * dx + dy * dy + dz * dz
-                near += (d2 < min_dist2) & (d2 != 0.0) & (bk[c, j] == bk[s, j])
-        if near == 0:
-            continue
+        if screen:
+            near = 0
+            for c in range(k):  # the screen: cheap, branch-free
+                for j in range(w):
+                    dx = bx[s, j] - bx[c, j]
+                    dy = by[s, j] - by[c, j]
+                    dz = bz[s, j] - bz[c, j]
+                    d2 = dx * dx + dy * dy + dz * dz
+                    near += (d2 < min_dist2) & (d2 != 0.0) & (bk[c, j] == bk[s, j])
+            if near == 0:
+                continue
         for j in range(w):
             sx[j] = 0.0
             sy[j] = 0.0
@@ -197,9 +229,10 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
 
 @njit(cache=True, error_model="numpy")
 def level_share(lx, ly, lz, lk, lp, cx, cy, cz, cn, size_count, group_offset, largest, part, parts, min_dist,
-                substeps):
+                substeps, screen):
     """Share `part` of `parts` of every group's blocks, over LevelTables' arrays (passed one by one: a
-    parallel loop cannot take a tuple this long). Returns the number of masses moved."""
+    parallel loop cannot take a tuple this long). screen: see screen_levels. Returns the number of masses
+    moved."""
     min_dist2 = min_dist * min_dist
     moved = 0
     for k in range(2, largest + 1):
@@ -207,7 +240,7 @@ def level_share(lx, ly, lz, lk, lp, cx, cy, cz, cn, size_count, group_offset, la
         blocks = (m + BLOCK - 1) // BLOCK
         for b in range(blocks * part // parts, blocks * (part + 1) // parts):
             moved += _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, group_offset[k] + b * BLOCK * k, k,
-                            min(BLOCK, m - b * BLOCK), min_dist, min_dist2, substeps)
+                            min(BLOCK, m - b * BLOCK), min_dist, min_dist2, substeps, screen)
     return moved
 
 

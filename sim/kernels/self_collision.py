@@ -26,11 +26,12 @@ import numpy as np
 from numba import njit, prange
 
 from sim.kernels.bucket_walk import own_box_runs, run_work, split_runs
-from sim.kernels.own_box import LevelTables, lay_out, level_share, level_tables, push, write_back
+from sim.kernels.own_box import (LevelTables, lay_out, level_share, level_tables, levels_worthwhile, push,
+                                 screen_levels, write_back)
 
 KEY_BITS = 21  # per box coordinate: keys are exact for clouds under 2**21 boxes (~100 km) across
 KEY_MASK = (1 << KEY_BITS) - 1
-LEVELS_MIN_MASSES = 64 * 64  # below, the own-box pass goes bucket by bucket (sim.kernels.bucket_walk)
+LEVELS_MIN_MASSES = 96 * 96  # below, the own-box pass goes bucket by bucket (sim.kernels.bucket_walk)
 
 
 @njit(cache=True, error_model="numpy")
@@ -66,7 +67,8 @@ class HashTables(NamedTuple):
     bucket_start: np.ndarray  # (B + 1,) int64
     bucket_items: np.ndarray  # (n,) int64: masses by bucket, index order within one
     runs: np.ndarray  # (n + 1,) int64: the non-empty buckets
-    levels_on: bool  # the own-box pass in the level layout (sim.kernels.own_box), else bucket by bucket
+    levels_on: bool  # the own-box pass in the level layout (sim.kernels.own_box) where it pays, else bucket by
+    # bucket always
     local: np.ndarray  # (3, n) bucket by bucket (sim.kernels.bucket_walk): positions, keys, candidate flags
     local_keys: np.ndarray  # (n,) int64
     local_hits: np.ndarray  # (n,) int64
@@ -85,10 +87,8 @@ def hash_tables(n: int, buckets: int | None = None, levels: bool | None = None) 
     return HashTables(cells=np.zeros((n, 3), dtype=np.int64), keys=np.zeros(n, dtype=np.int64),
                       bucket_of=np.zeros(n, dtype=np.int64), bucket_start=np.zeros(table + 1, dtype=np.int64),
                       bucket_items=np.zeros(n, dtype=np.int64), runs=np.zeros(n + 1, dtype=np.int64),
-                      levels_on=levels, local=np.zeros((3, n if not levels else 1)),
-                      local_keys=np.zeros(n if not levels else 1, dtype=np.int64),
-                      local_hits=np.zeros(n if not levels else 1, dtype=np.int64),
-                      work=np.zeros(n + 1 if not levels else 1, dtype=np.int64),
+                      levels_on=levels, local=np.zeros((3, n)), local_keys=np.zeros(n, dtype=np.int64),
+                      local_hits=np.zeros(n, dtype=np.int64), work=np.zeros(n + 1, dtype=np.int64),
                       flagged=np.zeros(n, dtype=np.uint8), dirty=np.zeros(table, dtype=np.uint8),
                       last_moved=np.zeros(1, dtype=np.int64),
                       levels=level_tables(n if levels else 1))
@@ -225,7 +225,7 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _level_pass(x, pinned, keys, bucket_items, runs, run_count, lv, min_dist, substeps, chunks):
+def _level_pass(x, pinned, keys, bucket_items, runs, run_count, lv, min_dist, substeps, chunks, screen):
     """The own-box pass in the level layout (sim.kernels.own_box), its blocks in `chunks` shares."""
     largest = lay_out(x, pinned, keys, bucket_items, runs, run_count, lv)
     lx, ly, lz, lk, lp, lm, cx, cy, cz, cn = lv.lx, lv.ly, lv.lz, lv.lk, lv.lp, lv.lm, lv.cx, lv.cy, lv.cz, lv.cn
@@ -234,7 +234,7 @@ def _level_pass(x, pinned, keys, bucket_items, runs, run_count, lv, min_dist, su
     for part in prange(chunks):  # buckets share no mass: the shares are independent
         moved += level_share(lx=lx, ly=ly, lz=lz, lk=lk, lp=lp, cx=cx, cy=cy, cz=cz, cn=cn, size_count=size_count,
                              group_offset=group_offset, largest=largest, part=part, parts=chunks, min_dist=min_dist,
-                             substeps=substeps)
+                             substeps=substeps, screen=screen)
     for part in prange(chunks):
         write_back(x=x, lx=lx, ly=ly, lz=lz, lm=lm, group_offset=group_offset, largest=largest, part=part,
                    parts=chunks)
@@ -258,8 +258,9 @@ def self_collision_pass(x, pinned, args, chunks):
                                h.flagged, h.dirty, screen_worthwhile(x.shape[0], h.last_moved[0]))
     else:
         run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs)
-        if h.levels_on:
-            moved = _level_pass(x, pinned, keys, bucket_items, runs, run_count, h.levels, min_dist, substeps, chunks)
+        if h.levels_on and levels_worthwhile(runs, run_count, h.levels.size_count):
+            moved = _level_pass(x, pinned, keys, bucket_items, runs, run_count, h.levels, min_dist, substeps, chunks,
+                                screen_levels(x.shape[0], h.last_moved[0]))
         else:
             local, local_keys, local_hits, work = h.local, h.local_keys, h.local_hits, h.work
             run_work(runs, run_count, work)

@@ -81,17 +81,19 @@ def squashed(model, seed, squash=0.3):
     return x * np.array([squash, 1.0, squash]) + rng.normal(0.0, 0.2 / model.num_width_points, x.shape)
 
 
-@pytest.mark.parametrize("points, seed, squash", [(40, 0, 0.5), (70, 1, 1.0), (70, 2, 0.3), (128, 3, 1.0)])
+@pytest.mark.parametrize("points, seed, squash, buckets", [(40, 0, 0.5, None), (70, 1, 1.0, None),
+                                                           (70, 2, 0.3, None), (128, 3, 1.0, None), (70, 4, 0.5, 64)])
 @pytest.mark.parametrize("levels", [True, False])
-def test_own_box_layouts_equal_a_full_rebuild(points, seed, squash, levels):
+def test_own_box_layouts_equal_a_full_rebuild(points, seed, squash, buckets, levels):
     """Both layouts of the own-box pass, on clouds from flat (long groups of 9-mass boxes: the vectorised
-    blocks) to squashed (few boxes of many masses: the narrow blocks)."""
+    blocks) to squashed (few boxes of many masses: the narrow blocks), and with a table of 64 buckets that many
+    boxes share (keys keep them apart)."""
     model = model_of("pinned2", points)
     x = squashed(model, seed, squash)
     want = x.copy()
     want_moved = full_rebuild_own_box(want, model.pinned, model.hash_box, model.thickness, float(model.substeps))
     args = SelfCollisionArgs(on=True, neighbours=False, box=model.hash_box, thickness=model.thickness,
-                             substeps=float(model.substeps), tables=hash_tables(model.num_masses, levels=levels))
+                             substeps=float(model.substeps), tables=hash_tables(model.num_masses, buckets, levels=levels))
     got = x.copy()
     assert self_collide(got, model.pinned, args) == want_moved > model.num_masses // 20
     assert got.tobytes() == want.tobytes()
