@@ -30,7 +30,8 @@ help:
 	@echo "make replay SCENE=sphere         $(OUT)/rrd/SCENE.rrd"
 	@echo "make render SCENE=sphere SHADER=mirror [SIZE=800x600] [RENDER_FRAMES=0:90:3]   PNGs + MP4 from the log"
 	@echo "make sheet SCENE=sphere        every shader side by side, last frame"
-	@echo "make bench / make chart / make golden / make proto"
+	@echo "make bench [scale]  benchmarks (scale: 32²..512², self-collision on/off, against one thread and the previous commit)"
+	@echo "make chart / make golden / make proto"
 
 # --- set-up ---------------------------------------------------------------------------------------------
 venv: $(STAMP)
@@ -57,8 +58,15 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -x -m "not slow"
 
+# `make bench` runs every default area; `make bench scale` (or any areas named after bench) runs just those
+BENCH_AREAS := $(if $(filter bench,$(MAKECMDGOALS)),$(filter-out bench,$(MAKECMDGOALS)))
 bench: $(STAMP)
-	$(PY) -m bench
+	$(PY) -m bench $(BENCH_AREAS)
+ifneq ($(BENCH_AREAS),)
+.PHONY: $(BENCH_AREAS)
+$(BENCH_AREAS):
+	@:
+endif
 
 golden: $(STAMP)
 	$(PY) -m tests.make_golden

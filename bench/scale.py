@@ -10,8 +10,8 @@ bit for bit: every tree must give the same trajectory.
 
 Printed per size and self-collision setting: vertex-substeps per second (masses x substeps / s), the share
 of self-collision, the Provot pass and the rest (one thread, timed on copies of the state after the run), the
-peak memory of the default worker, and the two ratios, with the load average. At 512² with self-collision the
-default worker then runs on to frame 30 and reports its peak memory.
+peak memory of the default worker, and the two ratios, with the load average. At 512² (at 60 substeps: see
+SUBSTEPS) with self-collision the default worker then runs on to frame 30 and reports its peak memory.
 """
 from __future__ import annotations
 
@@ -31,6 +31,9 @@ SIZES = (32, 50, 64, 128, 256, 512)
 # points -> (frames a segment, rounds): segments of 0.1-1 s
 SEGMENTS = {32: (30, 6), 50: (20, 6), 64: (10, 6), 128: (3, 6), 256: (1, 4), 512: (1, 2)}
 LONG_FRAMES = 30  # the 512² self-collision run's length for its memory figure
+# pinned2's 30 substeps a frame are past the springs' critical step from about 360² on (sim.stability predicts
+# 52 needed at 512²; at 30 the cloth diverges within 2 frames, in every tree): those sizes take this many
+SUBSTEPS = {512: 60}
 
 
 class Worker:
@@ -73,7 +76,8 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
     rounds = max(2, rounds // 2) if quick else rounds
     workers = {"default": Worker(ROOT, None), "one_thread": Worker(ROOT, 1), "previous_commit": Worker(base, None)}
     try:
-        setup = {"scene": "pinned2", "points": points, "self_collision": self_collision, "parallel": None}
+        setup = {"scene": "pinned2", "points": points, "self_collision": self_collision, "parallel": None,
+                 "substeps": SUBSTEPS.get(points)}
         info = {name: w.ask(setup=setup) for name, w in workers.items()}
         spent, order, rng = dict.fromkeys(workers, 0.0), list(workers), random.Random(points)
         for _ in range(rounds):
@@ -126,8 +130,8 @@ def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
                 print(f"{points:>4}² {'on' if self_collision else 'off':>4} {v['default'] / 1e6:20.1f} "
                       f"{v['one_thread'] / 1e6:9.1f} {v['previous_commit'] / 1e6:8.1f} {r['over_one_thread']:8.2f} "
                       f"{r['over_previous_commit']:7.2f} {sh['self_collision']:9.0%} {sh['provot']:7.0%} "
-                      f"{sh['rest']:6.0%} {r['peak_memory_mb']:8.0f} {'yes' if r['identical_to_previous_commit'] else 'NO':>5} "
-                      f"{r['load_average']:5.2f}", flush=True)
+                      f"{sh['rest']:6.0%} {r['peak_memory_mb']:8.0f} "
+                      f"{'yes' if r['identical_to_previous_commit'] else 'NO':>5} {r['load_average']:5.2f}", flush=True)
                 if "long_run" in r:
                     lr = r["long_run"]
                     print(f"      512² with self-collision, {lr['frames']} frames: {lr['seconds']:.1f} s after the "

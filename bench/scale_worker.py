@@ -4,7 +4,7 @@ drives this tree and a copy of an older commit. It uses only what both have: sch
 Simulator, build_model.
 
 Requests, one JSON line each, answered with one JSON line:
-  {"setup": {"scene", "points", "self_collision", "parallel"}}  -> {"masses", "substeps", "rss_mb"}
+  {"setup": {"scene", "points", "self_collision", "parallel", "substeps"}}  -> {"masses", "substeps", "rss_mb"}
   {"frames": k}       -> {"seconds"}: k more frames
   {"digest": true}    -> {"digest"}: sha256 of the positions and last positions now
   {"shares": true}    -> {"self_collision_s", "provot_s", "substep_s"}: one thread, on copies of the state now
@@ -82,6 +82,8 @@ def main() -> int:
             s = request["setup"]
             overrides = resize_overrides(s["scene"], s["points"]) if s["points"] else []
             overrides.append(f"simulation.self_collision={'true' if s['self_collision'] else 'false'}")
+            if s.get("substeps"):
+                overrides.append(f"simulation.simulation_steps={s['substeps']}")
             scene, _ = load_scene(s["scene"], overrides)
             options = {} if s["parallel"] is None else {"parallel": s["parallel"]}
             sim = Simulator(build_model(scene), **options)

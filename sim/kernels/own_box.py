@@ -61,7 +61,8 @@ class LevelTables(NamedTuple):
 
 def level_tables(n: int) -> LevelTables:
     f, i = (lambda: np.zeros(n)), (lambda: np.zeros(n, dtype=np.int64))
-    return LevelTables(lx=f(), ly=f(), lz=f(), lk=i(), lp=np.zeros(n, dtype=np.uint8), lm=i(), cx=f(), cy=f(), cz=f(), cn=i(), size_count=np.zeros(n + 2, dtype=np.int64),
+    return LevelTables(lx=f(), ly=f(), lz=f(), lk=i(), lp=np.zeros(n, dtype=np.uint8), lm=i(), cx=f(), cy=f(),
+                       cz=f(), cn=i(), size_count=np.zeros(n + 2, dtype=np.int64),
                        group_offset=np.zeros(n + 2, dtype=np.int64), group_fill=np.zeros(n + 2, dtype=np.int64))
 
 

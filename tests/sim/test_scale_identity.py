@@ -92,8 +92,9 @@ def test_own_box_layouts_equal_a_full_rebuild(points, seed, squash, buckets, lev
     x = squashed(model, seed, squash)
     want = x.copy()
     want_moved = full_rebuild_own_box(want, model.pinned, model.hash_box, model.thickness, float(model.substeps))
+    tables = hash_tables(model.num_masses, buckets, levels=levels)
     args = SelfCollisionArgs(on=True, neighbours=False, box=model.hash_box, thickness=model.thickness,
-                             substeps=float(model.substeps), tables=hash_tables(model.num_masses, buckets, levels=levels))
+                             substeps=float(model.substeps), tables=tables)
     got = x.copy()
     assert self_collide(got, model.pinned, args) == want_moved > model.num_masses // 20
     assert got.tobytes() == want.tobytes()
