@@ -1,16 +1,15 @@
 """`clothsim replay LOG.mcap`: put a log on rerun's timeline (pipeline.stages.replay)."""
 from __future__ import annotations
 
-import re
-import socket
 import sys
 from pathlib import Path
-from urllib.parse import urlsplit
 
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.stages import frames
 from pipeline.stages.logs import open_log_for
-from pipeline.stages.replay import DEFAULT_VIEWER_URL, replay_log
+from pipeline.stages.replay import replay_log
+from pipeline.stages.replay_follow import DEFAULT_STALL_S, follow_log
+from pipeline.stages.rerun_viewer import DEFAULT_VIEWER_URL, not_listening, viewer_url
 
 
 def register(sub, help_line: str) -> None:
@@ -29,6 +28,13 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--frames", metavar="A:B",
                    help="replay frames A..B-1 (Python slice: either end may be left out, negatives count from "
                         "the end, A:B:STEP takes every STEP-th; a single N is frame N alone)")
+    p.add_argument("--follow", action="store_true",
+                   help="the log is still being written (by simulate, here or on another machine): stream each "
+                        "frame as it lands and stop once the log is finalised. A new log is written in place; a "
+                        "run replacing one with --force writes a side name it prints: follow that")
+    p.add_argument("--follow-timeout", type=float, default=DEFAULT_STALL_S, metavar="SECONDS",
+                   help=f"with --follow, give up when the log has not grown for this long "
+                        f"(default {DEFAULT_STALL_S:g}: its writer was killed)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -37,30 +43,22 @@ def select_frames(spec: str | None, frame_count: int, path: Path) -> range:
     return frames.select_frames(spec, frame_count, f"{path}, which has {frame_count}")
 
 
-def viewer_url(address: str) -> str:
-    """Accept what a user would type: a full rerun URL, HOST:PORT or a bare PORT."""
-    if re.match(r"^rerun(\+https?)?://", address):
-        return address
-    if re.fullmatch(r"\d+", address):
-        return f"rerun+http://127.0.0.1:{address}/proxy"
-    if re.fullmatch(r"[\w.\-]+:\d+|\[[0-9a-fA-F:]+\]:\d+", address):
-        return f"rerun+http://{address}/proxy"
-    raise UserError(f"--connect {address!r}: expected rerun+http://HOST:PORT/proxy, HOST:PORT or PORT")
-
-
-def check_viewer_listening(url: str) -> None:
-    """Fail at once, not after rerun's own connect retries, when nothing listens at the viewer's address."""
-    address = urlsplit(url.replace("rerun://", "rerun+http://", 1))
-    if address.port is None:
-        return
-    try:
-        socket.create_connection((address.hostname, address.port), timeout=3).close()
-    except OSError as exc:
-        raise UserError(f"--connect {url}: no rerun viewer is listening there ({exc.strerror or exc}); start one "
-                        f"with `rerun` or use --spawn", code=EXIT_FAILURE) from None
+def viewers(args) -> list:
+    urls = []
+    if args.spawn:
+        urls.append(DEFAULT_VIEWER_URL)
+    if args.connect is not None and viewer_url(args.connect) not in urls:
+        urls.append(viewer_url(args.connect))
+        reason = not_listening(urls[-1])
+        if reason:
+            raise UserError(f"--connect {urls[-1]}: {reason}; start one with `rerun` or use --spawn",
+                            code=EXIT_FAILURE)
+    return urls
 
 
 def run(args) -> int:
+    if args.follow:
+        return follow(args)
     log = open_log_for("replay", args.log)
     if log.frame_count == 0:
         raise UserError(f"{log.path}: no readable frames" + (" (the log was recovered, see the warnings above)"
@@ -69,25 +67,40 @@ def run(args) -> int:
     save = args.save
     if save is None and not args.spawn and args.connect is None:
         save = log.path.with_suffix(".rrd")
-    urls = []
-    if args.spawn:
-        urls.append(DEFAULT_VIEWER_URL)
-    if args.connect is not None and viewer_url(args.connect) not in urls:
-        urls.append(viewer_url(args.connect))
-        check_viewer_listening(urls[-1])
+    urls = viewers(args)
 
     result = replay_log(log, chosen, save, urls, spawn=args.spawn, quiet=args.quiet)
 
-    replayed, skipped = result.replayed, result.skipped
+    skipped = result.skipped
     if skipped:
         # a recovered log is known to end early; a finalised one that cannot be read is damage worth a failure
         print(f"clothsim replay: warning: {_ranges(skipped)} unreadable, skipped: {skipped[0][1]}", file=sys.stderr)
+    _summary(save, urls, result, log)
+    return EXIT_FAILURE if skipped and not log.recovered else 0
+
+
+def follow(args) -> int:
+    if args.frames is not None:
+        raise UserError("--frames: not with --follow, which replays every frame as it is written")
+    if not args.follow_timeout > 0:
+        raise UserError(f"--follow-timeout: must be a positive number of seconds, got {args.follow_timeout}")
+    save = args.save
+    if save is None and not args.spawn and args.connect is None:
+        save = args.log.with_suffix(".rrd")
+    urls = viewers(args)
+    result, log = follow_log(args.log, save, urls, spawn=args.spawn, quiet=args.quiet, stall_s=args.follow_timeout,
+                             warn=lambda line: print(line, file=sys.stderr))
+    _summary(save, urls, result, log)
+    return 0 if log.finalised else EXIT_FAILURE
+
+
+def _summary(save, urls: list, result, log) -> None:
+    replayed, skipped = result.replayed, result.skipped
     rate = len(replayed) / result.wall if result.wall > 0 else float("inf")
     places = ([f"{save} ({save.stat().st_size / 1e6:.2f} MB)"] if save is not None else []) + urls
     print(f"{', '.join(places)}: {len(replayed)} frames replayed ({_span(replayed)}) in {result.wall:.2f} s "
           f"({rate:.0f} frames/s)" + (f", {len(skipped)} skipped" if skipped else "")
           + (", from a recovered log" if log.recovered else ""))
-    return EXIT_FAILURE if skipped and not log.recovered else 0
 
 
 def _span(frames: list) -> str:

@@ -8,8 +8,10 @@ from pathlib import Path
 
 from pipeline.errors import EXIT_DIVERGED, EXIT_FAILURE, EXIT_INTERRUPTED, UserError
 from pipeline.progress import progress
+from pipeline.stages.log_target import LogTarget
+from pipeline.stages.rerun_viewer import DEFAULT_VIEWER_URL, viewer_url
 from pipeline.stages.simulate import DIVERGED, INTERRUPTED, integrator_of, resolve_substeps, run_to_log
-from schemas.log import COMPRESSIONS, DEFAULT_COMPRESSION, BackgroundLogWriter, LogWriter, atomic_exclusive_open
+from schemas.log import COMPRESSIONS, DEFAULT_COMPRESSION, BackgroundLogWriter, LogWriter
 from schemas.scene import SceneError, load_scene, scene_source
 from sim.integrators import INTEGRATORS
 
@@ -39,7 +41,17 @@ def register(sub, help_line: str) -> None:
     p.add_argument("--compression", choices=sorted(COMPRESSIONS), default=DEFAULT_COMPRESSION,
                    help=f"the log's chunk compression (default {DEFAULT_COMPRESSION}: 5x faster than zstd on "
                         f"cloth frames, whose files are 20 %% smaller)")
-    p.add_argument("--force", action="store_true", help="overwrite an existing log")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing log: the run writes beside it (a name it prints) and renames its log "
+                        "over the old one only when complete, so an interrupted, diverged or killed run leaves "
+                        "the old log as it was")
+    p.add_argument("--spawn", action="store_true", help="watch the run live: start a rerun viewer and stream each "
+                                                        "frame to it as it is simulated (the log is the same)")
+    p.add_argument("--connect", nargs="?", const=DEFAULT_VIEWER_URL, metavar="ADDR",
+                   help=f"watch the run live in a running viewer: a rerun+http:// URL, HOST:PORT or PORT "
+                        f"(default {DEFAULT_VIEWER_URL}; bare --connect goes after SCENE)")
+    p.add_argument("--view-every", type=int, default=1, metavar="K",
+                   help="with --spawn/--connect, send every K-th frame to the viewer (the log keeps them all)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -55,16 +67,18 @@ def frame_count(args, fps: float) -> int:
     return int(round(duration * fps)) + 1
 
 
-def open_output(path: Path, force: bool):
-    if path.exists() and not force:
-        raise UserError(f"{path}: already exists (use --force to overwrite)")
-    if path.is_dir():
-        raise UserError(f"{path}: is a directory")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return atomic_exclusive_open(path, force)
-    except OSError as exc:
-        raise UserError(f"{path}: cannot write: {exc.strerror or exc}", code=EXIT_FAILURE) from None
+def live_view(args):
+    """The live view asked for, or None."""
+    if args.view_every < 1:
+        raise UserError(f"--view-every: must be at least 1, got {args.view_every}")
+    if not args.spawn and args.connect is None:
+        return None
+    from pipeline.stages.live_view import LiveView
+    from pipeline.stages.rerun_viewer import DEFAULT_VIEWER_URL as spawned
+    urls = [spawned] if args.spawn else []
+    if args.connect is not None and viewer_url(args.connect) not in urls:
+        urls.append(viewer_url(args.connect))
+    return LiveView(urls, spawn=args.spawn, every=args.view_every)
 
 
 class StopFlag:
@@ -112,23 +126,40 @@ def run(args) -> int:
         print(f"simulation_steps auto: {choice.substeps} substeps per frame for {integrator}: {choice.reason}",
               file=sys.stderr)
 
-    stream = open_output(out, args.force)
-    writer = (BackgroundLogWriter if args.log_thread else LogWriter)(stream, compression=args.compression)
+    view = live_view(args)
+    target = LogTarget(out, args.force)
+    if target.replacing:
+        print(f"clothsim simulate: writing {target.writing}; it replaces {out} once the run is complete",
+              file=sys.stderr)
+    if view is not None:
+        cloth = scene["cloth"]
+        view.start(target.writing, scene_path.stem, cloth["num_width_points"] * cloth["num_height_points"])
+    writer = (BackgroundLogWriter if args.log_thread else LogWriter)(target.stream, compression=args.compression)
     started = time.perf_counter()
     try:
         with StopFlag() as stop, progress(total=count, desc=scene_path.stem, unit="frame",
                                           disable=args.quiet) as bar:
+            def on_frame(frame):
+                bar.update(1)
+                if view is not None:
+                    view.on_frame(frame)
             result = run_to_log(scene, scene_source(scene_path), count, writer, integrator=integrator,
-                                choice=choice, stop=lambda: stop.raised, on_frame=lambda _: bar.update(1))
-        stream.close()
+                                choice=choice, stop=lambda: stop.raised, on_frame=on_frame)
+        wall = time.perf_counter() - started
+        note = target.finish(result.status)
     except OSError as exc:
-        try:
-            stream.close()
-        except OSError:
-            pass
-        raise UserError(f"{out}: write failed after {writer.frames_written} frames: {exc.strerror or exc}; "
-                        f"the log is incomplete", code=EXIT_FAILURE) from None
-    wall = time.perf_counter() - started
+        target.abandon()
+        kept = f"; {out} is left as it was" if target.replacing else "; the log is incomplete"
+        raise UserError(f"{target.writing}: write failed after {writer.frames_written} frames: "
+                        f"{exc.strerror or exc}{kept}", code=EXIT_FAILURE) from None
+    finally:
+        if view is not None:
+            view.close(target.result_path)  # the finished log's own text, once it is where it stays
+    if view is not None and view.lost is None:
+        print(f"clothsim simulate: live view: {view.sent} frames sent to {', '.join(view.urls)}"
+              + (f", {view.dropped} dropped while the viewer was behind" if view.dropped else ""), file=sys.stderr)
+    if note:
+        print(f"clothsim simulate: {note}", file=sys.stderr)
 
     simulated = max(result.frames_written - 1, 0) / fps
     solving = wall - result.warm_up_s
@@ -138,7 +169,7 @@ def run(args) -> int:
     picked = f", {result.model.substeps} substeps chosen by auto" if choice is not None else ""
     # Writing inline, the log's share is measured exactly; on the writer thread only the hand-over is.
     log_share = f", {100 * result.log_s / solving:.1f} % of it writing the log" if solving > 0 else ""
-    print(f"{out}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
+    print(f"{target.result_path or target.writing}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
           f"({rtf:.2f}x real time{picked}{log_share}, after {result.warm_up_s:.2f} s loading the kernels), "
-          f"{out.stat().st_size / 1e6:.2f} MB")
+          f"{target.size_bytes / 1e6:.2f} MB")
     return EXIT_CODES.get(result.status, 0)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from pathlib import Path
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Iterator
@@ -16,6 +17,7 @@ from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
 from pipeline.stages.logs import malformed
 from pipeline.stages.render_settings import RenderOutputs, RenderSettings, check_uniforms
+from pipeline.stages.render_staging import RenderStaging
 from render.camera import fit_to_bounds, reference_camera
 from render.context import RenderContextError
 from render.renderer import Renderer
@@ -147,7 +149,19 @@ def render_frames(log, settings: RenderSettings) -> Iterator[RenderedImage]:
 
 
 def render_log(log, settings: RenderSettings, outputs: RenderOutputs, quiet: bool = False) -> RenderReport:
-    """render_frames into PNG folders, videos and a sheet, as `outputs` says."""
+    """render_frames into PNG folders, videos and a sheet, as `outputs` says: written under side names and put in
+    place at the end (render_staging), so a render that fails or is stopped leaves an earlier one as it was."""
+    staging = RenderStaging(outputs)
+    try:
+        report = _render_into(log, settings, staging.outputs, quiet)
+        staging.commit()
+    finally:
+        staging.discard()  # what commit did not put in place
+    report.written = [str(staging.final_name(Path(p))) for p in report.written]
+    return report
+
+
+def _render_into(log, settings: RenderSettings, outputs: RenderOutputs, quiet: bool) -> RenderReport:
     videos = {s: VideoWriter(p, outputs.fps) for s, p in outputs.videos.items()}
     for p in outputs.videos.values():
         p.parent.mkdir(parents=True, exist_ok=True)

@@ -29,15 +29,20 @@ def sample(frames, count: int = BOUNDS_SAMPLE) -> list:
     return [frames[i] for i in sorted(set(picks))]
 
 
-def view_bounds(log, frames) -> tuple | None:
-    """(lower, upper) of the cloth over a sample of `frames` and of the scene's spheres and, for each plane, the
-    point of it under the cloth; None when no sampled frame reads (the replay then says why)."""
-    lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
+def _sampled_positions(log, frames):
     for index in sample(frames):
         try:
-            positions = log.frame(index).positions
+            yield log.frame(index).positions
         except Exception:  # unreadable here is reported by the replay itself, frame by frame
             continue
+
+
+def view_bounds(log, frames, cloth=()) -> tuple | None:
+    """(lower, upper) of the cloth over a sample of `frames` (and the `cloth` positions given) and of the scene's
+    spheres and, for each plane, the point of it under the cloth; None when no sampled frame reads (the replay
+    then says why)."""
+    lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
+    for positions in (*cloth, *_sampled_positions(log, frames)):
         lower, upper = np.minimum(lower, positions.min(axis=0)), np.maximum(upper, positions.max(axis=0))
     if not np.all(np.isfinite(lower)):
         return None
@@ -51,6 +56,16 @@ def view_bounds(log, frames) -> tuple | None:
         foot = centre - np.dot(centre - np.asarray(plane["point"], dtype=np.float64), n) * n
         lower, upper = np.minimum(lower, foot), np.maximum(upper, foot)
     return lower, upper
+
+
+def live_bounds(log, first) -> tuple:
+    """view_bounds for a run still being made, of which only the first frame is known: the cloth there and
+    swept along gravity by its larger side (as far as it can hang from a pin), with the colliders."""
+    gravity = np.asarray(log.scene.get("simulation", {}).get("gravity", (0.0, -9.8, 0.0)), dtype=np.float64)
+    cloth = log.scene["cloth"]
+    norm = float(np.linalg.norm(gravity))
+    drop = gravity / norm * max(cloth["width"], cloth["height"]) if norm > 0 else np.zeros(3)
+    return view_bounds(log, (), cloth=[first, first + drop])
 
 
 def view_distance(lower, upper) -> float:

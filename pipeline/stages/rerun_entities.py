@@ -33,6 +33,7 @@ COLLIDER_COLOR = (170, 170, 170)
 PINNED_COLOR = (230, 60, 40)
 PLANE_HALF_SIZE = 1.0  # twice the cloth's unit width, so the cloth lands well inside it
 STRETCH = 1.1  # Provot's limit: how long a spring may get
+LIVE = "running"  # the run status a live view gives a log whose run has not ended
 
 
 def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
@@ -57,6 +58,11 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
                                   albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
     for field, path in STAT_SERIES.items():
         rec.log(path, rr.SeriesLines(names=field.replace("_", " ")), static=True)
+    log_document(rec, log)
+
+
+def log_document(rec: rr.RecordingStream, log) -> None:
+    """The scene and solver as text; a live view sends it again once its log is finalised."""
     rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
 
 
@@ -96,7 +102,8 @@ def plane_quads(planes: list, center: np.ndarray, inset: float = 0.0):
 
 def scene_markdown(log) -> str:
     run = log.run or {}
-    state = "recovered from an unfinished log" if log.recovered else "finalised"
+    state = ("being written (a live view)" if run.get("status") == LIVE else
+             "recovered from an unfinished log" if log.recovered else "finalised")
     cloth, solver = log.scene["cloth"], log.solver
     colliders = [f"{len(log.scene.get(k) or [])} {k}{'s' if len(log.scene.get(k) or []) != 1 else ''}"
                  for k in ("sphere", "plane")]

@@ -17,18 +17,18 @@ chunks: the "recovered" path.
   checks.py    what the reader checks: indices, array lengths, frame order and clock, finite values
   chunks.py    one chunk read with its CRC checked (reader and recovery share it)
   recovery.py  scanning a log that has no summary
-  files.py     atomic_exclusive_open
+  growing.py   GrowingLog: a log another process is still writing, read as it grows
 
 Callers import from here (`from schemas.log import open_log`), not from the modules.
 """
 from schemas.log.background import BackgroundLogWriter
-from schemas.log.files import atomic_exclusive_open
 from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME,
                                 TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogContentError, LogError,
                                 frame_time_ns)
+from schemas.log.growing import GrowingLog
 from schemas.log.reader import LogFrame, LogReader, Topology, open_log
 from schemas.log.writer import COMPRESSIONS, DEFAULT_COMPRESSION, LogWriter
 
 __all__ = ["BackgroundLogWriter", "COMPRESSIONS", "DEFAULT_COMPRESSION", "MAGIC", "READABLE_VERSIONS", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS",
-           "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE", "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogContentError", "LogError",
-           "LogFrame", "LogReader", "LogWriter", "Topology", "atomic_exclusive_open", "frame_time_ns", "open_log"]
+           "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE", "TOPIC_STATS", "TOPIC_TOPOLOGY", "GrowingLog", "LogContentError",
+           "LogError", "LogFrame", "LogReader", "LogWriter", "Topology", "frame_time_ns", "open_log"]

@@ -76,6 +76,7 @@ class LogWriter:
             triangles=u32_bytes(triangles), uvs=f32_bytes(uvs, 2), pinned=u32_bytes(pinned),
             num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
         self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
+        self._stream.flush()  # and it reaches the file at once, for a live view or a follower to read it back
 
     def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:
         """Takes a copy of the arrays; the frame reaches the log with the batch it is in."""

@@ -17,8 +17,7 @@ from rerun.chunk import RrdReader
 
 from pipeline.cli.main import main
 from pipeline.errors import UserError
-from pipeline.cli.replay import viewer_url
-from pipeline.stages.replay import DEFAULT_VIEWER_PORT
+from pipeline.stages.rerun_viewer import DEFAULT_VIEWER_PORT, viewer_url
 from pipeline.stages.rerun_entities import CLOTH, PINNED, PLANES, SCENE_DOCUMENT, SPHERES, STAT_SERIES, WORLD
 from schemas.log import TOPIC_FRAME, open_log
 

@@ -197,7 +197,7 @@ def test_diverging_and_invalid_variants_do_not_stop_the_others(tmp_path):
     assert diverged["outcome"] == "diverged" and diverged["sag_m"] == "" and "diverged at frame" in diverged["reason"]
     assert int(diverged["frames_logged"]) < 20 and (tmp_path / "logs" / diverged["log"]).exists()
     assert invalid["outcome"] == "failed" and "cloth.ks" in invalid["reason"]
-    assert not list((tmp_path / "logs").glob("*.part"))
+    assert not list((tmp_path / "logs").glob(".*.part*"))  # no side file left
     assert not (tmp_path / "sheet.png").exists()
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from pipeline.experiments.study.plan import COMPARISON, SCENE_SETTING, grid_overrides
 from pipeline.experiments.study.score import converged, pareto_front, reference_change
+from pipeline.stages.outputs import write_with
 
 
 def critical_substeps(ks_values, points) -> list:
@@ -81,7 +82,7 @@ def plot_error_vs_cost(results: list, cases: list, integrators: list, path: Path
     axes[0][0].legend(fontsize=8, loc="upper right")
     fig.suptitle("Error against cost (numbers: substeps per frame)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_with(path, lambda side: fig.savefig(side, dpi=120))
     plt.close(fig)
 
 
@@ -119,7 +120,7 @@ def plot_stability(results: list, integrators: list, ks_values: list, substeps: 
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
     fig.suptitle(f"Stability: pinned2 on a {points}x{points} grid, 1 s, no stretch limit")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.savefig(path, dpi=120)
+    write_with(path, lambda side: fig.savefig(side, dpi=120))
     plt.close(fig)
 
 
@@ -159,7 +160,7 @@ def plot_stability_strip(results: list, cases: list, integrators: list, substeps
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title("Stability at the scene's own stiffness (the study's runs, no stretch limit)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_with(path, lambda side: fig.savefig(side, dpi=120))
     plt.close(fig)
 
 

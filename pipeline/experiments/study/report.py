@@ -3,20 +3,28 @@ and markdown."""
 from __future__ import annotations
 
 import csv
+import io
 import math
 import shlex
 from pathlib import Path
 
 from pipeline.experiments.study.plan import COLUMNS
 from pipeline.experiments.study.score import converged, reference_change, winners
+from pipeline.stages.outputs import write_text
 
 
 def write_csv(results: list, path: Path) -> None:
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
-        writer.writeheader()
-        for r in sorted(results, key=lambda r: (r["section"], r["case"], r["integrator"], r["ks"], r["substeps"])):
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items() if k in COLUMNS})
+    write_text(path, _csv_text(COLUMNS, sorted(results, key=lambda r: (r["section"], r["case"], r["integrator"],
+                                                                       r["ks"], r["substeps"])), extrasaction="ignore"))
+
+
+def _csv_text(fieldnames, rows, **options) -> str:
+    out = io.StringIO(newline="")
+    writer = csv.DictWriter(out, fieldnames=fieldnames, **options)
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items() if k in fieldnames})
+    return out.getvalue()
 
 
 def read_results(path: Path) -> list:
@@ -64,11 +72,7 @@ def summary_markdown(results: list, cases: list) -> str:
 
 def write_ablation(rows: list, csv_path: Path, markdown_path: Path) -> str:
     """ablation.csv and ablation.md; returns the markdown table."""
-    with csv_path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+    write_text(csv_path, _csv_text(list(rows[0]), rows))
     lines = ["| scene | part | in the scene | CPU s per sim s with / without | time saved | "
              "max vertex change at 1 s (mm) |", "|---|---|---|---|---|---|"]
     for row in rows:
@@ -76,7 +80,7 @@ def write_ablation(rows: list, csv_path: Path, markdown_path: Path) -> str:
                      f"{row['with_part']:.3g} / {row['without_part']:.3g} | {row['time_saved_fraction']:.0%} | "
                      f"{row['max_vertex_change_m'] * 1e3:.3g} |")
     table = "\n".join(lines) + "\n"
-    markdown_path.write_text(table)
+    write_text(markdown_path, table)
     return table
 
 

@@ -15,6 +15,7 @@ from pipeline.experiments.study.report import (read_results, recommendations, su
                                                write_csv)
 from pipeline.experiments.study.score import ablation_rows, score
 from pipeline.progress import progress
+from pipeline.stages.outputs import write_text
 
 PRELOAD = ["pipeline.experiments.preload"]  # what the workers' fork server imports
 
@@ -134,7 +135,7 @@ def run_study(args) -> str:
         charts.append("stability_map.png")
         plot_stability(results, integrators, ks_values, substeps, args.stability_grid, args.out / charts[-1])
     summary = summary_markdown(results, cases)
-    (args.out / "summary.md").write_text(summary)
+    write_text(args.out / "summary.md", summary)
     head = recommendations(results, cases, {c: known[c][0] for c in cases}, data) if user else \
         summary.split("\n\n")[0]
     return head + "\n" + f"{args.out}: results.csv, {', '.join(charts)}, summary.md ({len(results)} runs, " + \

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import threading
 from pathlib import Path
 
 from PIL import Image, ImageDraw, ImageFont
 
 from pipeline.experiments.sweep.spec import format_value, shown_frame
+from pipeline.stages.outputs import SideOutput
 
 MEASURES = ["outcome", "frame", "sim_time", "sag_m", "centre_drop_m", "max_strain", "kinetic_energy", "frames_logged",
             "wall_s", "cached", "log", "reason"]
@@ -60,23 +59,17 @@ def _cell(value) -> str:
     return str(value)
 
 
-def private_name(path: Path) -> Path:
-    """A temporary name beside `path` that no other process or thread writing the same file uses: two sweeps
-    sharing an output folder each write whole files and rename them into place."""
-    return path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.part")
-
-
 def write_csv(sweep, variants, path: Path) -> None:
     names = [a.name for a in sweep.axes]
-    part = private_name(path)
-    with part.open("w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["variant", *names, *MEASURES])
-        for v in variants:
-            r = v.result
-            writer.writerow([v.index, *(format_value(v.values[n]) for n in names),
-                             *(_cell(r.get(m)) for m in MEASURES)])
-    part.replace(path)
+    with SideOutput(path) as out:  # two sweeps sharing an output folder each write whole files
+        with out.path.open("w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["variant", *names, *MEASURES])
+            for v in variants:
+                r = v.result
+                writer.writerow([v.index, *(format_value(v.values[n]) for n in names),
+                                 *(_cell(r.get(m)) for m in MEASURES)])
+        out.commit()
 
 
 def read_csv(path: Path, drop=WALL_COLUMNS) -> list:
@@ -182,6 +175,6 @@ def write_sheet(sweep, variants, tile_dir: Path, path: Path) -> None:
             draw.text((x + 2, y + th + 3 + j * LINE), fit_text(draw, text, font, tw - 4), fill=BAD if bad else TEXT,
                       font=font)
     path.parent.mkdir(parents=True, exist_ok=True)
-    part = private_name(path)
-    sheet.save(part, format="PNG")
-    part.replace(path)
+    with SideOutput(path) as out:
+        sheet.save(out.path, format="PNG")
+        out.commit()

@@ -10,8 +10,8 @@ from pathlib import Path
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.experiments.executors import drive, make_executor
 from pipeline.experiments.sweep.plan import check_look, name_variants, plan_tasks
-from pipeline.experiments.sweep.report import private_name
 from pipeline.experiments.sweep.spec import build_sweep, expand
+from pipeline.stages.outputs import write_bytes
 
 DEFAULT_OUT = Path("out/sweeps")
 PRELOAD = ["pipeline.experiments.preload"]  # what the workers' fork server imports
@@ -26,12 +26,6 @@ class SweepSummary:
     wall: float
     written: list  # results.csv, sheet.png
     interrupted: bool
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    part = private_name(path)
-    part.write_bytes(data)
-    part.replace(path)
 
 
 class SweepRun:
@@ -57,10 +51,10 @@ class SweepRun:
         log_path = self.log_dir / result["log_name"]
         if result.get("log_bytes") is not None:
             log_path.parent.mkdir(parents=True, exist_ok=True)
-            _write_atomic(log_path, result["log_bytes"])
+            write_bytes(log_path, result["log_bytes"])
         self.tile_dir.mkdir(parents=True, exist_ok=True)
         for name, data in result.get("tiles", {}).items():
-            _write_atomic(self.tile_dir / name, data)
+            write_bytes(self.tile_dir / name, data)
         self.measure(members, result.get("render_errors", {}), result.get("measures"))
 
     def measure(self, members, render_errors=None, measures=None) -> None:

@@ -2,14 +2,13 @@
 
 The log is written by the simulate stage's loop (run_to_log), from the scene the main process loaded and
 validated, so a remote worker needs no scene file; a local worker's Ctrl-C asks it to stop at a frame
-boundary. Logs are written to NAME.part and renamed when done, so a log under its real name is always a
+boundary. Logs are written under a side name (pipeline.stages.outputs) and renamed when done, so a log under its real name is always a
 finished one. Tiles go through the render stage in memory and come back as PNG bytes."""
 from __future__ import annotations
 
 import contextlib
 import fcntl
 import io
-import os
 import tempfile
 import time
 from pathlib import Path
@@ -18,6 +17,7 @@ from pipeline.experiments.sweep.plan import finished_log
 from pipeline.experiments.sweep.report import measure_or_fail
 from pipeline.experiments.sweep.spec import shown_frame
 from pipeline.experiments.workers import stop_requested, use_threads
+from pipeline.stages.outputs import SideOutput
 
 FAILED = "failed"
 
@@ -43,14 +43,12 @@ def simulate_variant(scene: dict, source: str, frames: int, out: Path) -> tuple[
     from pipeline.stages.simulate import INTERRUPTED, run_to_log
     from schemas.log import LogWriter
 
-    part = out.with_name(out.name + ".part")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(part, "wb") as stream:
-        result = run_to_log(scene, source, frames, LogWriter(stream), stop=stop_requested)
-    if result.status == INTERRUPTED:  # the sweep says why in its table
-        part.unlink(missing_ok=True)
-        return result.status, "", result.frames_written
-    os.replace(part, out)
+    with SideOutput(out) as part:  # removed unless committed: a failed or interrupted run leaves nothing
+        with open(part.path, "wb") as stream:
+            result = run_to_log(scene, source, frames, LogWriter(stream), stop=stop_requested)
+        if result.status == INTERRUPTED:  # the sweep says why in its table
+            return result.status, "", result.frames_written
+        part.commit()
     return result.status, result.reason, result.frames_written
 
 
@@ -93,8 +91,7 @@ def _finished(log_path: Path) -> tuple[str, str, int]:
 def _simulate_or_fail(task: dict, log_path: Path) -> tuple[str, str, int]:
     try:
         return simulate_variant(task["scene"], task["source"], task["frames"], log_path)
-    except Exception as exc:  # a variant that cannot run is reported, the sweep goes on
-        log_path.with_name(log_path.name + ".part").unlink(missing_ok=True)
+    except Exception as exc:  # a variant that cannot run is reported, the sweep goes on (its part file is gone)
         return FAILED, f"{exc.__class__.__name__}: {exc}", 0
 
 

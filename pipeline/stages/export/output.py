@@ -12,6 +12,7 @@ import shutil
 from pathlib import Path
 
 from pipeline.errors import EXIT_FAILURE, UserError
+from pipeline.stages.outputs import rename_no_replace, side_name, swap_folder
 
 EXPORT_FILE = re.compile(r"frame_\d+\.(obj|ply)|cloth\.mtl")
 
@@ -35,8 +36,7 @@ class Output:
                 if strangers:
                     raise UserError(f"--out {path}: holds files that are not an export's ({strangers[0]}, ...); "
                                     f"not replaced")
-        # the suffix stays last: USD picks the file format from it
-        self.tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+        self.tmp = side_name(path)  # unique to this process; the suffix stays last: USD picks the format from it
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             if self.folder:
@@ -49,15 +49,12 @@ class Output:
 
     def commit(self) -> None:
         """Put the finished export under its name (replacing an earlier one only with --force)."""
-        if self.folder and self.path.exists():
-            old = self.path.with_name(f".{self.path.name}.{os.getpid()}.old")
-            os.rename(self.path, old)
-            os.rename(self.tmp, self.path)
-            shutil.rmtree(old)
+        if self.folder and (self.force or not self.path.exists()):
+            swap_folder(self.tmp, self.path)  # in one step where the system can: never a mix of two exports
         elif self.force:
             os.replace(self.tmp, self.path)
-        else:
-            os.rename(self.tmp, self.path) if self.folder else _rename_no_replace(self.tmp, self.path)
+        elif self.folder or not rename_no_replace(self.tmp, self.path):
+            raise UserError(f"--out {self.path}: already exists (use --force to replace it)")
         self._committed = True
 
     def size(self) -> tuple[int, int]:
@@ -72,14 +69,3 @@ class Output:
             else:
                 self.tmp.unlink(missing_ok=True)
 
-
-def _rename_no_replace(src: Path, dst: Path) -> None:
-    """Rename, but never over a file that appeared at dst since the check (a hard link fails if dst exists)."""
-    try:
-        os.link(src, dst)
-    except FileExistsError:
-        raise UserError(f"--out {dst}: already exists (use --force to replace it)") from None
-    except OSError:  # a file system without hard links
-        os.rename(src, dst)
-        return
-    os.unlink(src)
