@@ -11,7 +11,6 @@ import random
 import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -32,7 +31,8 @@ def free_port() -> int:
 
 def start_saving_viewer(folder: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
-    rerun = Path(sys.executable).with_name("rerun")
+    import rerun_cli  # its executable itself: .venv/bin/rerun is a Python wrapper that a signal would not pass
+    rerun = Path(rerun_cli.__file__).with_name("rerun")
     process = subprocess.Popen([str(rerun), "--port", str(port), "--save", str(folder / "live.rrd")],
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                env={**os.environ, "RERUN_ANALYTICS": "0"})

@@ -17,6 +17,7 @@ import numpy as np
 
 from pipeline.errors import UserError
 from pipeline.stages import frames
+from pipeline.stages.outputs import write_with
 from schemas.log import STATS_FIELDS, LogContentError
 
 DEFAULT_TOLERANCE_M = 1e-5  # the golden logs' tolerance: float32 positions hold ~1e-7 m at this scale
@@ -212,5 +213,5 @@ def plot_comparison(comparison: Comparison, path: Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    write_with(path, lambda side: fig.savefig(side, dpi=110))
     plt.close(fig)

@@ -11,6 +11,7 @@ import numpy as np
 import rerun as rr
 
 from pipeline.errors import EXIT_FAILURE, UserError
+from pipeline.stages.outputs import side_name
 from pipeline.stages.rerun_blueprint import default_blueprint, view_bounds
 from pipeline.stages.rerun_entities import (CLOTH, CLOTH_COLOR, FRAME_TIMELINE, SCENE_DOCUMENT, TIME_TIMELINE,
                                             log_static)
@@ -39,7 +40,7 @@ class DistanceRecording:
         if path.is_dir():
             raise UserError(f"--rrd {path}: is a directory")
         self.path, self.log, self.tolerance = path, log_b, tolerance
-        self.tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        self.tmp = side_name(path)
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             self.tmp.open("wb").close()
