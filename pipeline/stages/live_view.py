@@ -52,16 +52,16 @@ class LiveView:
     def start(self, log_path: Path, name: str, vertices: int) -> None:
         """Check the viewers are there (else one warning, no view) and start the sender."""
         os.environ.setdefault("RUST_LOG", "off")  # before rerun loads: the one warning says what was lost
-        if self.spawn:
-            spawn_viewer()
-        for url in self.urls:
-            reason = not_listening(url, SPAWN_WAIT_S if self.spawn else 0.0)
-            if reason:
-                return self._lose(f"{url}: {reason}")
         import rerun as rr  # here, not on the sender: frame 0 must not wait in a queue while rerun loads
 
         from pipeline.stages.rerun_stream import new_recording
         rec = new_recording()
+        if self.spawn:
+            spawn_viewer(rec)
+        for url in self.urls:
+            reason = not_listening(url, SPAWN_WAIT_S if self.spawn else 0.0)
+            if reason:
+                return self._lose(f"{url}: {reason}")
         self._queue = deque(maxlen=max(2, min(64, QUEUE_VERTICES // max(vertices, 1))))
         self._thread = threading.Thread(target=self._send_all, daemon=True, name="clothsim-live-view",
                                         args=(rec, [rr.GrpcSink(url) for url in self.urls], Path(log_path), name))

@@ -63,19 +63,19 @@ def replay_log(log, chosen: range, save: Path | None, urls: list, spawn: bool = 
         raise UserError(f"--save {save}: is the log being replayed")
     started = time.perf_counter()
     with save_output(save) if save is not None else contextlib.nullcontext() as out:
+        rec = new_recording()
         if spawn:
-            spawn_viewer()
+            spawn_viewer(rec)
         sinks = ([rr.FileSink(out.path)] if out is not None else []) + [rr.GrpcSink(url) for url in urls]
-        replayed, skipped = _stream(log, chosen, sinks, quiet=quiet)
+        replayed, skipped = _stream(rec, log, chosen, sinks, quiet=quiet)
         if out is not None:
             out.commit()
     return ReplayResult(replayed, skipped, time.perf_counter() - started)
 
 
-def _stream(log, chosen: range, sinks: list, quiet: bool):
+def _stream(rec, log, chosen: range, sinks: list, quiet: bool):
     """Send the static scene, then the chosen frames a batch at a time. Returns (replayed frame numbers,
     [(skipped frame, reason)])."""
-    rec = new_recording()
     batch = frames_per_batch(log)
     replayed, skipped, pending = [], [], []
     with progress(total=len(chosen), desc=log.path.stem, unit="frame", disable=quiet) as bar:

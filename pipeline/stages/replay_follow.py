@@ -35,10 +35,10 @@ def follow_log(path: Path, save: Path | None, urls: list, spawn: bool = False, q
     growing, started = GrowingLog(path), time.perf_counter()
     with save_output(save) if save is not None else contextlib.nullcontext() as out, \
             progress(desc=f"follow {Path(path).stem}", unit="frame", disable=quiet) as bar:
-        if spawn:
-            spawn_viewer()
-        sinks = ([rr.FileSink(out.path)] if out is not None else []) + [rr.GrpcSink(url) for url in urls]
         rec, sent = new_recording(), 0
+        if spawn:
+            spawn_viewer(rec)
+        sinks = ([rr.FileSink(out.path)] if out is not None else []) + [rr.GrpcSink(url) for url in urls]
         last_growth = time.monotonic()
         while True:
             try:

@@ -44,9 +44,11 @@ def not_listening(url: str, wait_s: float = 0.0) -> str | None:
         time.sleep(0.2)
 
 
-def spawn_viewer() -> None:
-    """Start a rerun viewer on the default port (rerun reuses one already there)."""
+def spawn_viewer(rec) -> None:
+    """Start a rerun viewer on the default port (rerun reuses one already there) for the recording `rec`:
+    rr.spawn does nothing, but warn, without an enabled recording to spawn it for."""
     import rerun as rr
     # the venv's own `rerun`, so a viewer starts even when the venv's bin/ is not on PATH
     local = Path(sys.executable).with_name("rerun")
-    rr.spawn(port=DEFAULT_VIEWER_PORT, connect=False, executable_path=str(local) if local.exists() else None)
+    rr.spawn(port=DEFAULT_VIEWER_PORT, connect=False, executable_path=str(local) if local.exists() else None,
+             recording=rec)
