@@ -3,7 +3,9 @@ writing the log as the CLI does), in one process, with the live view streaming e
 real rerun process that saves what it receives (`rerun --port P --save`, the headless stand-in for a viewer, on
 this machine as a spawned viewer would be), and without it. Whole runs alternate in shuffled pairs, as the view's
 sender thread spans a run; an A/A pair of two runs without a view shows the noise floor. Each figure is the median
-over the pairs of one kind's time over the bare run's beside it (> 1: slower), with the load average."""
+over the pairs of one kind's time over the bare run's beside it (> 1: slower), with the load average; and, steadier
+on a busy machine, the view's own work (its copies on the solver's thread and its sender thread's CPU time) as a
+share of the solving time. The rerun process's own CPU is not counted: a viewer's drawing would dwarf it."""
 from __future__ import annotations
 
 import os
@@ -52,15 +54,23 @@ def one_run(scene: dict, path: Path, url: str | None, every: int = 1) -> dict:
     view = LiveView([url], every=every, warn=lambda line: None) if url else None
     if view is not None:
         view.start(path, "bench", scene["cloth"]["num_width_points"] * scene["cloth"]["num_height_points"])
+    copying = [0.0]
+
+    def on_frame(frame):  # the view's cost on the solver's own thread: the copy onto the queue
+        started = time.perf_counter()
+        view.on_frame(frame)
+        copying[0] += time.perf_counter() - started
+
     cpu = time.process_time()
     with open(path, "wb") as stream:
         started = time.perf_counter()
-        result = run_to_log(scene, "bench", FRAMES, LogWriter(stream), on_frame=view.on_frame if view else None)
+        result = run_to_log(scene, "bench", FRAMES, LogWriter(stream), on_frame=on_frame if view else None)
         seconds = time.perf_counter() - started - result.warm_up_s
     closing = time.perf_counter()
     if view is not None:
         view.close(path)
     return {"seconds": seconds, "cpu": time.process_time() - cpu, "close_s": time.perf_counter() - closing,
+            "on_frame_s": copying[0], "sender_cpu_s": view.cpu_s if view else 0.0,
             "sent": view.sent if view else 0, "dropped": view.dropped if view else 0,
             "lost": view.lost if view else None}
 
@@ -91,11 +101,17 @@ def run(quick: bool = False) -> dict:
     results = {"frames": FRAMES, "pairs": pairs, "load_average": os.getloadavg()[0], "kinds": {}}
     for kind, values in ratios.items():
         cpu = statistics.median(r["cpu"] / r["bare_cpu"] for r in runs[kind])
+        # the view's own work (the copies on the solver's thread, the sender thread's CPU) over the bare run's
+        # solving time beside it: what it takes from a machine whose cores the solver uses, steadier than time
+        share = statistics.median((r["on_frame_s"] + r["sender_cpu_s"]) / r["bare_seconds"] for r in runs[kind])
+        copies = statistics.median(r["on_frame_s"] / r["bare_seconds"] for r in runs[kind])
         results["kinds"][kind] = {"median_time_ratio": statistics.median(values), "ratios": values,
-                                  "median_cpu_ratio": cpu, "runs": runs[kind]}
+                                  "median_cpu_ratio": cpu, "view_work_share": share, "on_frame_share": copies,
+                                  "runs": runs[kind]}
         sent = runs[kind][-1]["sent"]
         print(f"pinned2 50², {FRAMES} frames, {kind}: {statistics.median(values):.3f} of the bare run's time "
               f"(median of {pairs} pairs, each {', '.join(f'{v:.2f}' for v in values)}), process CPU "
-              f"{cpu:.2f}x; {sent} frames sent, closing {runs[kind][-1]['close_s']:.2f} s "
+              f"{cpu:.2f}x; the view's work {100 * share:.1f} % of the solving time ({100 * copies:.2f} % on the "
+              f"solver's thread); {sent} frames sent, closing {runs[kind][-1]['close_s']:.2f} s "
               f"(load {os.getloadavg()[0]:.2f})")
     return results

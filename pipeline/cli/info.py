@@ -40,4 +40,7 @@ def run(args) -> int:
     print("  versions  " + ", ".join(f"{k} {v}" for k, v in d["versions"].items()))
     for w in d["warnings"]:
         print(f"  warning   {w}")
+    for side in d["side_logs"]:
+        print(f"  beside it {side}: a run replacing this log (--force), still writing or killed before its end; "
+              f"`clothsim info` it")
     return 0

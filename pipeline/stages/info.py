@@ -1,6 +1,8 @@
 """What a log holds, read from its index: `describe(log) -> dict` for `clothsim info` and its --json."""
 from __future__ import annotations
 
+from pipeline.stages.outputs import side_names_of
+
 
 def describe(log) -> dict:
     cloth = log.scene["cloth"]
@@ -15,4 +17,5 @@ def describe(log) -> dict:
             "corrupt" in w for w in log.warnings) else ""),
         "run": log.run, "warnings": log.warnings,
         "warm_up_s": float(log.run["warm_up_s"]) if log.run.get("warm_up_s") else None,
+        "side_logs": [str(p) for p in side_names_of(log.path)],  # replacements writing, or killed before the end
     }

@@ -23,7 +23,8 @@ import numpy as np
 from pipeline.stages.rerun_viewer import not_listening, spawn_viewer
 
 QUEUE_VERTICES = 1 << 17  # frames waiting for the sender: 52 at 50x50, 2 at 256x256 (about 3 MB)
-BATCH_S = 0.1  # the sender sends at most this often (a viewer draws at 60 Hz): several frames a call are cheaper
+BATCH_S = 0.25  # the sender sends this often (or when the queue is half full): a call per entity costs about 4 ms
+# however many frames it carries, so at 50x50 a quarter second's 25 frames cost 0.45 ms each, one frame 4 ms
 FLUSH_S = 1.0  # the sender waits this long for the viewer to take a batch
 STALL_S = 10.0  # a viewer that takes nothing for this long is given up
 HEADER_S = 10.0  # how long to wait for the log's header to be readable (a writer on its own thread)
@@ -43,6 +44,7 @@ class LiveView:
         self.warn = warn or (lambda line: print(line, file=sys.stderr, flush=True))
         self.sent = self.dropped = 0
         self.busy_s = 0.0  # the sender's time in rerun's calls
+        self.cpu_s = 0.0  # the sender thread's CPU time, rerun's encoding included (for the bench)
         self.lost: str | None = None
         self._queue: deque | None = None
         self._wake, self._closing = threading.Event(), threading.Event()
@@ -75,7 +77,8 @@ class LiveView:
             self.dropped += 1  # the oldest, which append pushes out
         self._queue.append((frame.index, frame.sim_time, np.array(frame.positions, dtype="<f4"),
                             np.array(frame.normals, dtype="<f4"), dict(frame.stats)))
-        self._wake.set()
+        if len(self._queue) in (1, self._queue.maxlen // 2):  # the first to wait, or time to hurry the sender
+            self._wake.set()
 
     def close(self, final_log: Path | None = None) -> None:
         """Send what is queued (for at most CLOSE_S) and the scene text of the finished log, then let go."""
@@ -113,8 +116,7 @@ class LiveView:
                 self.sent += len(batch)
                 stalled = self._flush(rec, stalled)
                 self.busy_s += time.monotonic() - sent_at
-                self._closing.wait(BATCH_S - (time.monotonic() - sent_at))  # a few frames a batch: fewer calls
-                batch = self._next_batch()
+                batch = self._next_batch(sent_at)
             if self._final is not None:
                 log_document(rec, open_log(self._final))
             self._flush(rec, 0.0, CLOSE_S)
@@ -125,6 +127,7 @@ class LiveView:
         finally:
             if begun and self.lost is None:
                 rec.disconnect()
+            self.cpu_s = time.thread_time()
 
     def _header(self, log_path: Path):
         """The log's header as a LogReader, what log_static draws (the writer may still be writing it)."""
@@ -142,9 +145,15 @@ class LiveView:
         header.run, header.warnings = {"status": LIVE}, []  # the log is not damaged: it is being written
         return header
 
-    def _next_batch(self) -> list | None:
-        """Every frame queued, oldest first; None once closing with nothing left."""
+    def _next_batch(self, since: float = 0.0) -> list | None:
+        """Every frame queued, oldest first, once BATCH_S has passed since `since` (or the queue is half full, or
+        the run ended); None once the run has ended with nothing left."""
         while True:
+            remaining = BATCH_S - (time.monotonic() - since)
+            if remaining > 0 and not self._closing.is_set() and len(self._queue) < self._queue.maxlen // 2:
+                self._wake.wait(remaining)
+                self._wake.clear()
+                continue
             batch = []
             while self._queue:
                 batch.append(self._queue.popleft())

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import glob
 import os
 import secrets
 import shutil
@@ -24,6 +25,12 @@ def side_name(target: Path, tag: str = "part") -> Path:
     the format from it. The random part keeps apart two threads of a process, and a pid reused later."""
     target = Path(target)
     return target.with_name(f".{target.stem}.{os.getpid()}-{secrets.token_hex(3)}.{tag}{target.suffix}")
+
+
+def side_names_of(target: Path, tag: str = "part") -> list:
+    """The side names of `target` there now: runs still writing it, or killed before they finished."""
+    target = Path(target)
+    return sorted(target.parent.glob(f".{glob.escape(target.stem)}.*-*.{tag}{glob.escape(target.suffix)}"))
 
 
 def exchange(a: Path, b: Path) -> bool:

@@ -82,6 +82,8 @@ def test_a_force_run_killed_mid_way_leaves_the_old_log_byte_for_byte(tmp_path, r
     info = cli(run_cli, "info", partial)
     assert info.returncode == 0 and "recovered" in info.stdout and "run did not finish" in info.stdout
     assert open_log(partial).frame_count > 10
+    info = cli(run_cli, "info", target)  # the old log, which points at the partial one beside it
+    assert info.returncode == 0 and f"beside it {partial}:" in info.stdout and "finalised" in info.stdout
 
 
 def test_a_diverged_force_run_leaves_the_old_log_and_says_where_its_own_is(tmp_path, run_cli):
