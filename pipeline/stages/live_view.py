@@ -39,8 +39,8 @@ class ViewLost(Exception):
 class LiveView:
     """Give `on_frame` to the simulate loop; `start(log_path, name)` before the first frame, `close()` after."""
 
-    def __init__(self, urls: list, spawn: bool = False, every: int = 1, warn=None):
-        self.urls, self.spawn, self.every = list(urls), spawn, max(1, every)
+    def __init__(self, urls: list, spawn: bool = False, every: int = 1, warn=None, stall_s: float = STALL_S):
+        self.urls, self.spawn, self.every, self.stall_s = list(urls), spawn, max(1, every), stall_s
         self.warn = warn or (lambda line: print(line, file=sys.stderr, flush=True))
         self.sent = self.dropped = 0
         self.busy_s = 0.0  # the sender's time in rerun's calls
@@ -87,7 +87,7 @@ class LiveView:
         self._final = final_log
         self._closing.set()
         self._wake.set()
-        self._thread.join(CLOSE_S + STALL_S)
+        self._thread.join(CLOSE_S + self.stall_s)
         if self._thread.is_alive() and self.lost is None:
             self._lose("the viewer did not take the last frames in time")
 
@@ -175,7 +175,7 @@ class LiveView:
             if "timed out" not in line.lower():
                 raise ViewLost(f"the viewer went away ({line})") from None
         stalled += time.monotonic() - started
-        if stalled >= STALL_S:
+        if stalled >= self.stall_s:
             raise ViewLost(f"the viewer took nothing for {stalled:.0f} s")
         return stalled
 

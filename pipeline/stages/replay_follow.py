@@ -49,11 +49,17 @@ def follow_log(path: Path, save: Path | None, urls: list, spawn: bool = False, q
             if grew:
                 last_growth = time.monotonic()
             if log is not None and log.frame_count > sent:
-                if sent == 0:
-                    first = log.frame(0).positions
-                    bounds = view_bounds(log, range(log.frame_count)) if growing.finished else live_bounds(log, first)
-                    begin(rec, sinks, log, bounds, log.path.stem)
-                sent = _send_new(rec, log, sent, bar)
+                try:
+                    if sent == 0:
+                        first = log.frame(0).positions
+                        bounds = (view_bounds(log, range(log.frame_count)) if growing.finished else
+                                  live_bounds(log, first))
+                        begin(rec, sinks, log, bounds, _name(log.path))
+                    sent = _send_new(rec, log, sent, bar)
+                except FileNotFoundError:  # renamed meanwhile (a side log put in place): found at the next poll
+                    continue
+                except LogError as exc:
+                    raise UserError(str(exc)) from None
             if growing.finished:
                 break
             if time.monotonic() - last_growth > stall_s:
@@ -73,6 +79,12 @@ def follow_log(path: Path, save: Path | None, urls: list, spawn: bool = False, q
         if out is not None:
             out.commit()
     return ReplayResult(list(range(sent)), [], time.perf_counter() - started), log
+
+
+def _name(path: Path) -> str:
+    """The recording's name: the log's, without a side name's parts (.STEM.PID-RANDOM.part)."""
+    parts = path.stem.split(".")
+    return parts[1] if path.name.startswith(".") and len(parts) >= 4 and parts[-1] == "part" else path.stem
 
 
 def _send_new(rec, log, sent: int, bar) -> int:

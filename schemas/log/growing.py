@@ -3,7 +3,8 @@
 The writer's header reaches the file in a chunk of its own before frame 0 (LogWriter.write_header), and each
 frame chunk as it completes; a reader walks the records from where it last stopped (recovery.scan_from) and
 reads only the chunks that are new. The log is done once its data-end record is there and its summary reads:
-then the reader is the finalised log itself, with the run record."""
+then the reader is the finalised log itself, with the run record. A side log renamed over its target when its
+run completes is found again under the new name (same file, same inode)."""
 from __future__ import annotations
 
 import os
@@ -12,7 +13,7 @@ from pathlib import Path
 from mcap.records import Channel, Message
 
 from schemas.log.chunks import chunk_records_or_skip
-from schemas.log.format import MAGIC, TOPIC_FRAME, WIRE_TOPICS, LogError
+from schemas.log.format import MAGIC, TOPIC_FRAME, TOPIC_STATS, WIRE_TOPICS, LogError
 from schemas.log.reader import LogReader, open_log
 from schemas.log.recovery import END, scan_from
 
@@ -23,6 +24,7 @@ class GrowingLog:
         self.log: LogReader | None = None  # once the header is readable
         self.finished = False  # the writer has finalised the log: no frame will be added
         self._pos, self._times, self._ended, self._inode = len(MAGIC), {}, False, None
+        self._stats = set()  # log_time of every stats message read
 
     def poll(self) -> int:
         """Read what the writer has added since the last call; the number of new frames readable in order.
@@ -32,6 +34,8 @@ class GrowingLog:
         before = self.log.frame_count if self.log is not None else 0
         if self.log is None and not self._open():
             return 0
+        if not self.path.exists():
+            self._follow_rename()
         if self._ended or self.log.finalised:
             self._finish()
         else:
@@ -74,13 +78,25 @@ class GrowingLog:
                 elif isinstance(record, Message) and log._channels.get(record.channel_id) == TOPIC_FRAME:
                     frame = WIRE_TOPICS[TOPIC_FRAME].FromString(record.data).frame
                     self._times.setdefault(frame, record.log_time)
-        while log.frame_count in self._times:  # frames in order, never past a gap
+                elif isinstance(record, Message) and log._channels.get(record.channel_id) == TOPIC_STATS:
+                    self._stats.add(record.log_time)
+        # frames in order, never past a gap, each once its stats are there too (a chunk may end between the two)
+        while log.frame_count in self._times and self._times[log.frame_count] in self._stats:
             log.frame_times.append(self._times[log.frame_count])
             log.frame_count += 1
         log._cache = (None, None)
         if ending == END:
             self._ended = True
             self._finish()
+
+    def _follow_rename(self) -> None:
+        """The file was renamed (a --force run's side log, put over its target when complete): find it by its
+        inode in the same folder, and read on under the new name."""
+        for entry in os.scandir(self.path.parent):
+            if entry.is_file(follow_symlinks=False) and entry.inode() == self._inode:
+                self.path = self.log.path = Path(entry.path)
+                return
+        raise LogError(f"{self.path}: was removed while it was being followed")
 
     def _finish(self) -> None:
         """The log as its writer finalised it, once the summary after the data end is in the file."""

@@ -220,3 +220,54 @@ def test_replay_follow_of_a_log_that_stops_growing_gives_up_with_a_warning(tmp_p
     assert code == 1 and "5 frames replayed" in out
     assert "not finalised" in err and "after 5 frames" in err
     assert frames_of(Recording(tmp_path / "k.rrd"))[0] == list(range(5))
+
+
+@pytest.mark.slow
+def test_replay_follow_of_a_side_log_goes_on_after_it_is_renamed_over_its_target(tmp_path, run_cli):
+    target = tmp_path / "run.mcap"
+    assert run_cli("simulate", "pinned2", *SMALL, "--frames", "3", "--out", str(target)).returncode == 0
+    run = clothsim("simulate", "pinned2", *SMALL, "--frames", 3000, "--out", target, "--force", "--quiet")
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".run.*.part.mcap")):
+        assert run.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    side, = tmp_path.glob(".run.*.part.mcap")
+    follow = clothsim("replay", side, "--follow", "--save", tmp_path / "follow.rrd", "--quiet")
+    code, _, err = finished(run)
+    assert code == 0 and str(side) in err  # the run said which name it writes
+    code, out, err = finished(follow)
+    assert code == 0, err
+    assert "3000 frames replayed" in out and not side.exists()
+    assert frames_of(Recording(tmp_path / "follow.rrd"))[0] == list(range(3000))
+
+
+class BlackHole:
+    """A TCP port that accepts connections and never reads or answers: the slowest viewer there is."""
+
+    def __init__(self):
+        self.server = socket.create_server(("127.0.0.1", 0))
+        self.port, self.clients = self.server.getsockname()[1], []
+        import threading
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self):
+        while True:
+            try:
+                self.clients.append(self.server.accept()[0])
+            except OSError:
+                return
+
+
+def test_a_viewer_that_takes_nothing_never_holds_the_solver_and_is_given_up(tmp_path, pinned_grid):
+    from pipeline.stages.live_view import LiveView
+    from pipeline.stages.simulate import run_to_log
+
+    hole, lines = BlackHole(), []
+    view = LiveView([f"rerun+http://127.0.0.1:{hole.port}/proxy"], warn=lines.append, stall_s=2.0)
+    view.start(tmp_path / "l.mcap", "l", 36)
+    with open(tmp_path / "l.mcap", "wb") as stream:  # every on_frame returned although the viewer took nothing
+        result = run_to_log(pinned_grid(6, 5000), "test", 400, LogWriter(stream), on_frame=view.on_frame)
+    view.close(tmp_path / "l.mcap")
+    assert result.frames_written == 400 and open_log(tmp_path / "l.mcap").frame_count == 400
+    assert len(lines) == 1 and "live view lost" in lines[0] and view.lost is not None
+    assert view.dropped > 0 or view.sent < 400  # frames left the view, never the log
