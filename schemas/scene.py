@@ -12,6 +12,8 @@ import math
 from functools import lru_cache
 from pathlib import Path
 
+from schemas.scene_motion import motion_problem, normalise_wind
+
 SCHEMA_PATH = Path(__file__).with_name("scene.schema.json")
 BUILTIN_SCENES = Path(__file__).resolve().parent.parent / "scenes"
 
@@ -105,7 +107,8 @@ def _fill_defaults(scene: dict) -> dict:
     props = scene_schema()["properties"]["simulation"]["properties"]
     sim = scene.setdefault("simulation", {})
     for key, spec in props.items():
-        sim.setdefault(key, copy.deepcopy(spec["default"]))
+        if "default" in spec:  # wind has none: a scene without it is read as it was before wind existed
+            sim.setdefault(key, copy.deepcopy(spec["default"]))
     if sim["self_collision"] is True:
         sim["self_collision"] = "reference"
     for key in ("sphere", "plane"):
@@ -151,6 +154,11 @@ def validate_scene(raw: object, origin: str = "<scene>", overrides=()) -> dict:
             if where == origin:
                 where = _blame(origin, ["cloth", "num_width_points" if x >= nw else "num_height_points"], overrides)
             raise SceneError(f"{where}: cloth.pinned[{i}]: [{x}, {y}] is off the {nw}x{nh} grid")
+    problem = motion_problem(scene)
+    if problem is not None:
+        path, message = problem
+        raise SceneError(f"{_blame(origin, path, overrides)}: {_key_path(path)}: {message}")
+    normalise_wind(scene)
     for i, plane in enumerate(scene["plane"]):
         norm = math.sqrt(sum(c * c for c in plane["normal"]))
         if not norm > 0 or not math.isfinite(norm):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.kernels.collisions import Colliders
+from sim.kernels.motion import motion_args
 from sim.kernels.constraint import MAX_STRETCH, stretch_pass, stretch_tables
 from sim.kernels.self_collision import SelfCollisionArgs, hash_tables, self_collide
 from sim.kernels.springs import DIRECTIONS
@@ -24,6 +25,8 @@ class Corrections:
         self.stretch_limit = stretch_limit
         on = model.self_collision is not SelfCollision.OFF
         self.hash = hash_tables(model.num_masses) if on else None  # off: no hash memory
+        self.clock = np.zeros(1, dtype=np.int64)  # substeps done: the time of moving things and of the wind
+        moving = model.colliders_move  # then the colliders' placement changes: copies, the model's stay
         self.stretch = stretch_tables(model.springs, model.rest_lengths, model.pinned, model.num_width_points,
                                       DIRECTIONS, MAX_STRETCH)
         self.args = CorrectionArgs(
@@ -32,8 +35,11 @@ class Corrections:
                 on=on, neighbours=model.self_collision is SelfCollision.NEIGHBOURS, box=model.hash_box,
                 thickness=float(model.thickness), substeps=float(model.substeps),
                 tables=self.hash if on else hash_tables(1)),  # a placeholder of the same types: one compilation
-            colliders=Colliders(has_objects=model.planes.shape[0] + model.spheres.shape[0] > 0, planes=model.planes,
-                                spheres=model.spheres, contacts=np.zeros(model.num_masses, dtype=np.uint8)),
+            colliders=Colliders(has_objects=model.planes.shape[0] + model.spheres.shape[0] > 0,
+                                planes=model.planes.copy() if moving else model.planes,
+                                spheres=model.spheres.copy() if moving else model.spheres,
+                                contacts=np.zeros(model.num_masses, dtype=np.uint8)),
+            motion=motion_args(model, self.clock),
             stretch_limit=bool(stretch_limit), stretch=self.stretch,
             last_corrected=np.zeros(1, dtype=np.int64), counters=np.zeros(3, dtype=np.int64))
         self.counters = self.args.counters

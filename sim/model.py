@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import grid
+from sim.kernels.paths import PathTable, is_still, path_table, poses_at
 from sim.kernels.springs import DIRECTIONS
 from sim.modes import SelfCollision
 
@@ -43,6 +44,12 @@ class Model:
     hash_box: np.ndarray  # (3,) box size of the self-collision hash
     triangles: np.ndarray  # (M, 3) uint32, for normals and rendering
     uvs: np.ndarray  # (N, 2) float32
+    # What moves (sim.kernels.paths, sim.kernels.motion): every path that is not still, and who follows which.
+    paths: PathTable
+    sphere_paths: np.ndarray  # (K,) int64: the path of each sphere, -1 if it stays
+    plane_paths: np.ndarray  # (P,) int64
+    pin_paths: np.ndarray  # (N,) int64: the path of each pinned mass that moves, else -1
+    wind: dict | None  # the scene's simulation.wind, None when there is none or its drag is 0 (sim.kernels.wind)
 
     @property
     def num_masses(self) -> int:
@@ -56,6 +63,20 @@ class Model:
     @property
     def pinned_indices(self) -> np.ndarray:
         return np.flatnonzero(self.pinned).astype(np.uint32)
+
+    @property
+    def colliders_move(self) -> bool:
+        return bool((self.sphere_paths >= 0).any() or (self.plane_paths >= 0).any())
+
+    def initial_positions(self) -> np.ndarray:
+        """Frame 0: the grid as built, with the moving pins where their paths start."""
+        positions = self.rest_positions.copy()
+        moving = np.flatnonzero(self.pin_paths >= 0)
+        if moving.size:
+            poses = poses_at(self.paths, 0.0)[self.pin_paths[moving]]
+            rest = self.rest_positions[moving]
+            positions[moving] = np.einsum("mij,mj->mi", poses[:, :9].reshape(-1, 3, 3), rest) + poses[:, 9:]
+        return positions
 
     def active_springs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(springs, rest_lengths, ks) of the springs that exert force (a disabled kind's have ks 0), in creation
@@ -84,6 +105,29 @@ def substep_damping(percent: float, scene_substeps: int, substeps: int) -> float
     if substeps == scene_substeps:
         return fraction
     return min(fraction * scene_substeps / substeps, 1.0)
+
+
+def _motion(scene: dict, positions: np.ndarray, pinned: np.ndarray, nw: int):
+    """(paths, sphere_paths, plane_paths, pin_paths): the scene's moving objects and pins, still paths left out
+    (so a scene of still paths is bit for bit the scene without them)."""
+    paths = []
+
+    def add(motion, pivot):
+        if motion is None or is_still(motion):
+            return -1
+        paths.append({**motion, "pivot": motion.get("pivot", pivot)})
+        return len(paths) - 1
+
+    sphere_paths = [add(s.get("motion"), s["origin"]) for s in scene.get("sphere", [])]
+    plane_paths = [add(p.get("motion"), p["point"]) for p in scene.get("plane", [])]
+    pin_paths = np.full(positions.shape[0], -1, dtype=np.int64)
+    for group in scene["cloth"].get("pin_motion", []):
+        pins = group.get("pins")
+        members = np.flatnonzero(pinned) if pins is None else np.array([y * nw + x for x, y in pins], np.int64)
+        q = add(group, positions[members].mean(axis=0).tolist() if members.size else [0.0, 0.0, 0.0])
+        if q >= 0:
+            pin_paths[members] = q
+    return (path_table(paths), np.array(sphere_paths, np.int64), np.array(plane_paths, np.int64), pin_paths)
 
 
 def build_model(scene: dict, substeps: int | None = None) -> Model:
@@ -123,6 +167,8 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
                       dtype=np.float64).reshape(-1, 7)
 
     box_w, box_h = 3.0 * width / nw, 3.0 * height / nh
+    paths, sphere_paths, plane_paths, pin_paths = _motion(scene, positions, pinned, nw)
+    wind = settings.get("wind")
 
     return Model(
         num_width_points=nw, num_height_points=nh, width=width, height=height,
@@ -143,4 +189,6 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
         self_collision=SelfCollision.from_scene(settings["self_collision"]),
         hash_box=np.array([box_w, box_h, max(box_w, box_h)]),
         triangles=grid.grid_triangles(nw, nh), uvs=grid.grid_uvs(nw, nh),
+        paths=paths, sphere_paths=sphere_paths, plane_paths=plane_paths, pin_paths=pin_paths,
+        wind=wind if wind is not None and float(wind.get("drag", 0.0)) > 0.0 else None,
     )

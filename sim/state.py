@@ -13,7 +13,8 @@ class State:
 
     @classmethod
     def at_rest(cls, model) -> "State":
-        return cls(model.rest_positions.copy(), model.rest_positions.copy())
+        start = model.initial_positions()  # the grid, with moving pins where their paths start
+        return cls(start, start.copy())
 
     def copy(self) -> "State":
         return State(self.positions.copy(), self.last_positions.copy())

@@ -6,6 +6,7 @@ import numpy as np
 
 from sim.corrections import Corrections
 from sim.kernels.implicit import implicit_step
+from sim.kernels.wind import wind_args, wind_forces
 
 
 class ImplicitIntegrator:
@@ -22,6 +23,7 @@ class ImplicitIntegrator:
         self._blocks = np.zeros((self._springs.shape[0], 6))
         self._work = [np.zeros((n, 3)) for _ in range(7)]  # force, dv, r, z, p, q, preconditioner
         self._damping_rate = model.damping / model.dt
+        self.wind = wind_args(model.wind, model.triangles, model.num_masses, model.dt, self.corrections.clock)
         self.last_iterations = 0
         self.total_iterations = 0
 
@@ -32,9 +34,12 @@ class ImplicitIntegrator:
     def step(self, state_in, state_out, dt: float) -> None:
         m = self.model
         force, dv, r, z, p, q, precondition = self._work
+        if self.wind.on:  # explicit in the step: the air's force on the state it starts from
+            wind_forces(state_in.positions, state_in.last_positions, self.wind)
         self.last_iterations = implicit_step(
             state_in.positions, state_in.last_positions, m.pinned, self._springs, self._rest, self._ks, m.mass,
             m.gravity, self._damping_rate, dt, self.cg_tolerance, self.cg_max_iterations, force, self._blocks,
-            dv, r, z, p, q, precondition, state_out.positions, state_out.last_positions)
+            dv, r, z, p, q, precondition, state_out.positions, state_out.last_positions, self.wind.on,
+            self.wind.force)
         self.total_iterations += self.last_iterations
         self.corrections.apply(state_out)

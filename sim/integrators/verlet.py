@@ -8,6 +8,7 @@ import numpy as np
 
 from sim.corrections import Corrections
 from sim.kernels.springs import forces_verlet_parallel, forces_verlet_serial, padded_rest, spring_args
+from sim.kernels.wind import wind_args
 from sim.kernels.substeps import verlet_substeps, verlet_substeps_parallel
 from sim.thread_choice import ThreadChoice
 
@@ -40,7 +41,9 @@ class VerletIntegrator:
         self.springs = spring_args(pinned=model.pinned, rest=padded_rest(model.direction_rest, model.direction_ks),
                                    ks=model.direction_ks, external=model.mass * model.gravity,  # gravity only
                                    mass=model.mass, keep=1.0 - model.damping, dt=model.dt,
-                                   nw=nw, nh=nh, chunks=self.chunks)
+                                   nw=nw, nh=nh, chunks=self.chunks,
+                                   wind=wind_args(model.wind, model.triangles, model.num_masses, model.dt,
+                                                  self.corrections.clock))
         self._kernel = forces_verlet_parallel if self.parallel else forces_verlet_serial
         self._substeps = verlet_substeps_parallel if self.parallel else verlet_substeps
 

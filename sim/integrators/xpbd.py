@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.corrections import Corrections
+from sim.kernels.wind import add_wind_step, wind_args, wind_forces
 from sim.kernels.xpbd import predict, project_springs
 
 
@@ -25,6 +26,7 @@ class XPBDIntegrator:
         self._inverse_mass = np.where(model.pinned, 0.0, 1.0 / model.mass)
         self._lambdas = np.zeros(self._springs.shape[0])
         self._damping_rate = model.damping / model.dt
+        self.wind = wind_args(model.wind, model.triangles, model.num_masses, model.dt, self.corrections.clock)
 
     @property
     def counters(self) -> np.ndarray:
@@ -35,6 +37,9 @@ class XPBDIntegrator:
         keep = 1.0 - min(self._damping_rate * dt, 1.0)
         predict(state_in.positions, state_in.last_positions, m.pinned, m.gravity, keep, dt,
                 state_out.positions, state_out.last_positions)
+        if self.wind.on:  # the air's force on the state the step starts from, as gravity's
+            wind_forces(state_in.positions, state_in.last_positions, self.wind)
+            add_wind_step(state_out.positions, m.pinned, self.wind.force, dt * dt / m.mass)
         self._lambdas[:] = 0.0
         for _ in range(self.iterations):
             project_springs(state_out.positions, self._springs, self._rest, self._compliance,

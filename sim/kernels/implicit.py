@@ -86,10 +86,16 @@ def _dot(a, b):
 
 @njit(cache=True)
 def implicit_step(x, x_last, pinned, springs, rest, ks, mass, gravity, damping_rate, dt, tolerance,
-                  max_iterations, force, blocks, dv, r, z, p, q, precondition, x_out, x_last_out):
-    """One linearised backward-Euler substep into x_out / x_last_out. Returns the CG iterations used."""
+                  max_iterations, force, blocks, dv, r, z, p, q, precondition, x_out, x_last_out, extra_on,
+                  extra_force):
+    """One linearised backward-Euler substep into x_out / x_last_out, with extra_force (the wind) added to the
+    springs' where extra_on. Returns the CG iterations used."""
     n = x.shape[0]
     spring_forces_and_blocks(x, springs, rest, ks, force, blocks)
+    if extra_on:
+        for i in range(n):
+            for c in range(3):
+                force[i, c] += extra_force[i, c]
     h2 = dt * dt
     diagonal_mass = mass * (1.0 + damping_rate * dt)
     # r = dt (f + M g - c M v) - dt^2 H v, with v = (x - x_last) / dt; q holds v, then H v

@@ -14,6 +14,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from sim.kernels.wind import WindArgs, wind_forces
+
 # (dx, dy) from owner to partner, in the reference's creation order per mass:
 # structural left, structural above, shearing upper-left, shearing upper-right, bending two left, two above.
 DIRECTIONS = np.array([(-1, 0), (0, -1), (-1, -1), (1, -1), (-2, 0), (0, -2)], dtype=np.int64)
@@ -107,15 +109,20 @@ def verlet_row(p, j, nw, acc, mass, keep, dt, x_last, pinned, x_out, x_last_out)
 
 @njit(cache=True, error_model="numpy")
 def forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, j0, j1, springs_buf, acc,
-                       x_out, x_last_out):
+                       x_out, x_last_out, wind_on, wind_force):
     """Rows j0..j1-1: each spring once, into a rolling buffer of three owner rows (springs_buf, (3, 6, 3,
-    nw + 4), margins 0), then each row's sum and Verlet step. The planes p must hold every row."""
+    nw + 4), margins 0), then each row's sum (plus, where wind_on, the row's wind_force) and Verlet step. The
+    planes p must hold every row."""
     nw = p.shape[2] - 2 * PAD
     spring_row(p, rest, ks, j0, nw, springs_buf[j0 % 3])
     spring_row(p, rest, ks, j0 + 1, nw, springs_buf[(j0 + 1) % 3])
     for j in range(j0, j1):
         spring_row(p, rest, ks, j + 2, nw, springs_buf[(j + 2) % 3])
         sum_row(springs_buf[j % 3], springs_buf[(j + 1) % 3], springs_buf[(j + 2) % 3], external, nw, acc)
+        if wind_on:  # after the springs' sum, so a windless run keeps its bits
+            for c in range(3):
+                for i in range(nw):
+                    acc[c, i] += wind_force[j * nw + i, c]
         verlet_row(p, j, nw, acc, mass, keep, dt, x_last, pinned, x_out, x_last_out)
 
 
@@ -144,15 +151,16 @@ class SpringArgs(NamedTuple):
     dt: np.ndarray  # (1,) the substep's length: a call's argument, so written by each call, not rebuilt
     springs_buf: np.ndarray  # (chunks, 3, 6, 3, nw + 4) scratch: each block's rolling buffer of owner rows
     acc: np.ndarray  # (chunks, 3, nw) scratch: each block's row of total forces
+    wind: WindArgs  # the air's force, computed before the rows (sim.kernels.wind)
 
 
 def spring_args(pinned, rest, ks, external, mass: float, keep: float, dt: float, nw: int, nh: int,
-                chunks: int) -> SpringArgs:
+                chunks: int, wind: WindArgs) -> SpringArgs:
     """SpringArgs with scratch for `chunks` blocks of rows (margins stay 0)."""
     planes, springs_buf, acc = scratch(nw, nh, chunks)
     return SpringArgs(pinned=pinned, planes=planes, rest=rest, ks=np.ascontiguousarray(ks, dtype=np.float64),
                       external=external, mass=float(mass), keep=float(keep), dt=np.array([dt], dtype=np.float64),
-                      springs_buf=springs_buf, acc=acc)
+                      springs_buf=springs_buf, acc=acc, wind=wind)
 
 
 def scratch(nw: int, nh: int, chunks: int):
@@ -170,6 +178,7 @@ def forces_verlet_blocks(x_last, args, chunks, x_out, x_last_out):
     pinned, p, rest, ks, external = args.pinned, args.planes, args.rest, args.ks, args.external
     mass, keep, dt = args.mass, args.keep, args.dt[0]
     springs_buf, acc = args.springs_buf, args.acc
+    wind_on, wind_force = args.wind.on, args.wind.force  # fields, not the tuple: a parallel loop takes arrays
     nh = p.shape[1] - 2 * PAD
     for b in prange(chunks):
         block = np.int64(b)
@@ -178,7 +187,8 @@ def forces_verlet_blocks(x_last, args, chunks, x_out, x_last_out):
         if j1 > j0:
             forces_verlet_rows(x_last=x_last, pinned=pinned, p=p, rest=rest, ks=ks, external=external, mass=mass,
                                keep=keep, dt=dt, j0=j0, j1=j1, springs_buf=springs_buf[block], acc=acc[block],
-                               x_out=x_out, x_last_out=x_last_out)
+                               x_out=x_out, x_last_out=x_last_out, wind_on=wind_on,
+                               wind_force=wind_force)
 
 
 @njit(cache=True, error_model="numpy")
@@ -189,6 +199,8 @@ def forces_verlet_serial(x, x_last, args, x_out, x_last_out):
     nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
     for j in range(nh):
         to_planes_row(x, nw, j, p)
+    if args.wind.on:
+        wind_forces(x, x_last, args.wind)
     forces_verlet_blocks(x_last, args, 1, x_out, x_last_out)
 
 
@@ -200,4 +212,6 @@ def forces_verlet_parallel(x, x_last, args, x_out, x_last_out):
     nh, nw = p.shape[1] - 2 * PAD, p.shape[2] - 2 * PAD
     for j in prange(nh):
         to_planes_row(x, nw, np.int64(j), p)
+    if args.wind.on:
+        wind_forces(x, x_last, args.wind)
     forces_verlet_blocks(x_last, args, args.springs_buf.shape[0], x_out, x_last_out)

@@ -23,8 +23,10 @@ from numba import njit
 
 from sim.kernels.collisions import Colliders, collide
 from sim.kernels.constraint import StretchTables, stretch_pass
+from sim.kernels.motion import MotionArgs, collide_moving, move
 from sim.kernels.self_collision import SelfCollisionArgs, self_collision_pass
 from sim.kernels.springs import PAD, forces_verlet_blocks, to_planes_row
+from sim.kernels.wind import wind_forces
 
 # Per-frame counters, summed over substeps: CorrectionArgs.counters[...]
 CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS = 0, 1, 2
@@ -39,20 +41,28 @@ class CorrectionArgs(NamedTuple):
     stretch: StretchTables
     last_corrected: np.ndarray  # (1,) int64: springs the last stretch pass corrected
     counters: np.ndarray  # (3,) int64, see CONSTRAINT_CORRECTIONS
+    motion: MotionArgs  # moving pins and colliders, and the clock of substeps done
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def apply_corrections(x, x_last, args, chunks):
     """Self-collision, objects, stretch limit on (x, x_last) just moved by the integrator, adding to
     args.counters; the own-box self-collision in `chunks` shares."""
-    counters = args.counters
+    counters, motion = args.counters, args.motion
+    if motion.on:  # moving pins and colliders to where they are at the end of this substep
+        move(x, x_last, motion, args.colliders.planes, args.colliders.spheres)
     if args.self_collision.on:
         counters[SELF_CONTACTS] += self_collision_pass(x, args.pinned, args.self_collision, chunks)
     if args.colliders.has_objects:
-        counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders)
+        if motion.colliders_move:
+            counters[OBJECT_CONTACTS] += collide_moving(x, x_last, args.pinned, args.colliders.planes,
+                                                        args.colliders.spheres, motion, args.colliders.contacts)
+        else:
+            counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders)
     if args.stretch_limit:
         args.last_corrected[0] = stretch_pass(x, args.pinned, args.stretch)
         counters[CONSTRAINT_CORRECTIONS] += args.last_corrected[0]
+    motion.clock[0] += 1
 
 
 @njit(cache=True, error_model="numpy")
@@ -75,6 +85,8 @@ def _run(count, chunks, x, x_last, y, y_last, springs, corrections):
             src, src_last, dst, dst_last = x, x_last, y, y_last
         for j in range(nh):  # one thread: a second launch per substep would cost more than the copy
             to_planes_row(src, nw, j, planes)
+        if springs.wind.on:
+            wind_forces(src, src_last, springs.wind)
         forces_verlet_blocks(src_last, springs, chunks, dst, dst_last)
         apply_corrections(dst, dst_last, corrections, chunks)
         in_y = not in_y
@@ -93,7 +105,7 @@ def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corre
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
-CALLEE_FILES = ("collisions.py", "constraint.py", "self_collision.py", "springs.py")
+CALLEE_FILES = ("collisions.py", "constraint.py", "motion.py", "paths.py", "self_collision.py", "springs.py", "wind.py")
 
 
 def _drop_stale_cache() -> None:
