@@ -11,6 +11,7 @@ from sim.corrections import CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTAC
 from sim.integrators import make_integrator
 from sim.kernels.diagnostics import farthest_from, kinetic_energy, max_strain
 from sim.kernels.normals import vertex_normals
+from sim.kernels.paths import IDENTITY_POSE, poses_at
 from sim.state import State
 from sim.thread_choice import PROBE_SUBSTEPS
 
@@ -32,6 +33,21 @@ class Frame:
     positions: np.ndarray  # (N, 3) float64, a view of the live state: copy to keep
     normals: np.ndarray  # (N, 3) float64, unit
     stats: dict = field(default_factory=dict)
+    collider_poses: tuple | None = None  # (names, (C, 12) poses) where a collider moves (collider_poses)
+
+
+def collider_poses(model, t: float):
+    """(names, (C, 12) poses at time t) of every sphere, then plane ("sphere[0]", ...), the identity for the
+    still ones; None where no collider moves."""
+    if not model.colliders_move:
+        return None
+    at = poses_at(model.paths, t)
+    names, poses = [], []
+    for key, paths in (("sphere", model.sphere_paths), ("plane", model.plane_paths)):
+        for i, q in enumerate(paths):
+            names.append(f"{key}[{i}]")
+            poses.append(IDENTITY_POSE if q < 0 else at[q])
+    return names, np.array(poses)
 
 
 def escape_radius(model, sim_time: float) -> float:
@@ -41,6 +57,8 @@ def escape_radius(model, sim_time: float) -> float:
         extent = max(extent, float(np.linalg.norm(s[:3] - model.rest_positions.mean(0))) + s[3])
     for p in model.planes:
         extent = max(extent, float(np.linalg.norm(p[:3] - model.rest_positions.mean(0))))
+    if model.paths.count:  # a moving object or pin may take the cloth as far as its path goes
+        extent += float(np.abs(model.paths.offsets).sum(axis=1).max(initial=0.0))
     fall = 0.5 * float(np.linalg.norm(model.gravity)) * (sim_time + 1.0) ** 2
     return 10.0 * extent + 2.0 * fall
 
@@ -105,7 +123,9 @@ class Simulator:
             "self_contacts": int(counters[SELF_CONTACTS]),
         }
         counters[:] = 0
-        return Frame(index, sim_time, s.positions, self._normals, stats)
+        # the poses the kernels used: the substeps' clock, not index / fps (the two differ in the last bit)
+        return Frame(index, sim_time, s.positions, self._normals, stats,
+                     collider_poses(m, self.substeps_done * m.dt))
 
     def frames(self, count: int) -> Iterator[Frame]:
         """Yield frames 0..count-1. Raises SimulationDiverged at the first bad frame, after the good ones."""

@@ -1,6 +1,8 @@
 """What a log holds, read from its index: `describe(log) -> dict` for `clothsim info` and its --json."""
 from __future__ import annotations
 
+from pipeline.stages.motion_summary import what_moves
+
 
 def describe(log) -> dict:
     cloth = log.scene["cloth"]
@@ -9,6 +11,7 @@ def describe(log) -> dict:
         "source": log.source, "versions": log.versions,
         "grid": [cloth["num_width_points"], cloth["num_height_points"]],
         "spheres": len(log.scene.get("sphere", [])), "planes": len(log.scene.get("plane", [])),
+        "moves": what_moves(log.scene), "colliders_move": log.colliders_move,
         "solver": log.solver, "frames": log.frame_count, "frames_per_sec": log.frames_per_sec,
         "time_span": [0.0, log.duration],
         "state": ("finalised" if log.finalised else "recovered") + (", damaged" if any(

@@ -11,6 +11,7 @@ from typing import Callable
 
 from pipeline.errors import UserError
 from pipeline.version import clothsim_version
+from schemas.log import POSES_KEY
 from sim import SimulationDiverged, Simulator, build_model
 
 COMPLETE, INTERRUPTED, DIVERGED = "complete", "interrupted", "diverged"  # the log's clothsim.run status
@@ -102,7 +103,8 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         for frame in simulator.frames(frames):
             if writer is not None:
                 started = time.perf_counter()
-                writer.write_frame(frame.index, frame.sim_time, frame.positions, frame.normals, frame.stats)
+                stats = frame.stats if frame.collider_poses is None else {**frame.stats, POSES_KEY: frame.collider_poses}
+                writer.write_frame(frame.index, frame.sim_time, frame.positions, frame.normals, stats)
                 log_s += time.perf_counter() - started
             written += 1
             if on_frame is not None:

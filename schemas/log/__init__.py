@@ -5,6 +5,7 @@ Channels (each stores the FileDescriptorSet of cloth.proto as its schema):
   /cloth/topology   clothsim.ClothTopology  once, t = 0
   /cloth/frame      clothsim.ClothFrame     every frame
   /solver/stats     clothsim.SolverStats    every frame
+  /colliders/poses  clothsim.ColliderPoses  every frame, only where a collider moves (schema 4)
 log_time = publish_time = sim_time in integer nanoseconds. A `clothsim.run` metadata record written on close
 says how the run ended. A log without a summary (the writer was killed) is read by scanning its complete
 chunks: the "recovered" path.
@@ -23,12 +24,12 @@ Callers import from here (`from schemas.log import open_log`), not from the modu
 """
 from schemas.log.background import BackgroundLogWriter
 from schemas.log.files import atomic_exclusive_open
-from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME,
-                                TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, LogContentError, LogError,
-                                frame_time_ns)
+from schemas.log.format import (MAGIC, POSES_KEY, READABLE_VERSIONS, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS,
+                                TOPIC_FRAME, TOPIC_POSES, TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS,
+                                LogContentError, LogError, frame_time_ns)
 from schemas.log.reader import LogFrame, LogReader, Topology, open_log
 from schemas.log.writer import COMPRESSIONS, DEFAULT_COMPRESSION, LogWriter
 
-__all__ = ["BackgroundLogWriter", "COMPRESSIONS", "DEFAULT_COMPRESSION", "MAGIC", "READABLE_VERSIONS", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS",
-           "TOPICS", "TOPIC_FRAME", "TOPIC_SCENE", "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogContentError", "LogError",
+__all__ = ["BackgroundLogWriter", "COMPRESSIONS", "DEFAULT_COMPRESSION", "MAGIC", "POSES_KEY", "READABLE_VERSIONS", "RUN_METADATA", "SCHEMA_VERSION", "STATS_FIELDS",
+           "TOPICS", "TOPIC_FRAME", "TOPIC_POSES", "TOPIC_SCENE", "TOPIC_STATS", "TOPIC_TOPOLOGY", "LogContentError", "LogError",
            "LogFrame", "LogReader", "LogWriter", "Topology", "atomic_exclusive_open", "frame_time_ns", "open_log"]

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from schemas.log.format import TOPIC_FRAME, TOPIC_STATS, TOPIC_TOPOLOGY, LogContentError
+from schemas.log.format import TOPIC_FRAME, TOPIC_POSES, TOPIC_STATS, TOPIC_TOPOLOGY, LogContentError
 
 SIM_TIME_TOLERANCE = 1e-9  # relative: sim_time is written as frame / fps, in double precision
 FLOAT_STATS = ("wall_time", "kinetic_energy", "max_strain")
@@ -92,3 +92,17 @@ def check_frame_order(path, log_times: list, fps: float) -> None:
             frame, previous = round(after * fps / 1e9), round(before * fps / 1e9)
             _fail(path, TOPIC_FRAME, frame, "log_time", f"comes after frame {previous} in the file: the frames "
                                                         f"are out of order")
+
+
+def pose_arrays(path, index: int, msg):
+    """(names, (C, 12) float64 poses) of a /colliders/poses message, its length and finiteness checked."""
+    names, data = list(msg.colliders), msg.poses
+    if len(data) != len(names) * 12 * 8:
+        _fail(path, TOPIC_POSES, index, "poses", f"holds {len(data) // 8} values, expected colliders "
+                                                 f"{len(names)} x 12 = {len(names) * 12}")
+    poses = np.frombuffer(data, dtype="<f8").reshape(len(names), 12)
+    if not np.isfinite(poses).all():
+        _fail(path, TOPIC_POSES, index, "poses", "holds NaN or infinity")
+    if int(msg.frame) != index:
+        _fail(path, TOPIC_POSES, index, "frame", f"is {msg.frame}")
+    return names, poses

@@ -7,13 +7,19 @@ import numpy as np
 
 from schemas import messages
 
-SCHEMA_VERSION = 2  # 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields
-READABLE_VERSIONS = (1, 2)
+# 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields; 3: mesh colliders
+# (issue 22); 4: /colliders/poses, where colliders move (a reader of 1-3 reads the rest of the log as before)
+SCHEMA_VERSION = 4
+READABLE_VERSIONS = (1, 2, 3, 4)
 TOPIC_SCENE, TOPIC_TOPOLOGY = "/scene", "/cloth/topology"
 TOPIC_FRAME, TOPIC_STATS = "/cloth/frame", "/solver/stats"
+TOPIC_POSES = "/colliders/poses"  # every frame, only in a run where a collider moves: its channel is made then
 TOPICS = {TOPIC_SCENE: messages.Scene, TOPIC_TOPOLOGY: messages.ClothTopology,
           TOPIC_FRAME: messages.ClothFrame, TOPIC_STATS: messages.SolverStats}
-WIRE_TOPICS = {topic: messages.WIRE[cls.DESCRIPTOR.name] for topic, cls in TOPICS.items()}  # what we parse
+MOTION_TOPICS = {TOPIC_POSES: messages.ColliderPoses}
+WIRE_TOPICS = {topic: messages.WIRE[cls.DESCRIPTOR.name]
+               for topic, cls in {**TOPICS, **MOTION_TOPICS}.items()}  # what we parse
+POSES_KEY = "collider_poses"  # a frame's stats may carry (names, (C, 12) poses) under this key: the writer logs it
 RUN_METADATA = "clothsim.run"
 MAGIC = b"\x89MCAP0\r\n"
 STATS_FIELDS = ("substeps", "wall_time", "kinetic_energy", "max_strain", "constraint_corrections",
@@ -37,6 +43,10 @@ def frame_time_ns(frame: int, frames_per_sec: float) -> int:
 def f32_bytes(a, cols) -> bytes:
     """float32 little-endian, row-major, whatever dtype or layout the caller's array has."""
     return np.ascontiguousarray(a, dtype="<f4").reshape(-1, cols).tobytes()
+
+
+def f64_bytes(a, cols) -> bytes:
+    return np.ascontiguousarray(a, dtype="<f8").reshape(-1, cols).tobytes()
 
 
 def u32_bytes(a) -> bytes:

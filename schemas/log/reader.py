@@ -15,8 +15,8 @@ from mcap.records import Channel, Message
 
 from schemas.log import checks
 from schemas.log.chunks import ChunkRef, chunk_records, chunk_records_or_skip, skip_corrupt
-from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, WIRE_TOPICS, LogContentError, LogError,
+from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, STATS_FIELDS, TOPIC_FRAME, TOPIC_POSES,
+                                TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, WIRE_TOPICS, LogContentError, LogError,
                                 frame_time_ns)
 from schemas.log.recovery import frames_in_order, scan_chunks
 
@@ -81,7 +81,7 @@ class LogReader:
                 self._channels[record.id] = record.topic
             elif isinstance(record, Message):
                 topic = self._channels.get(record.channel_id)
-                if topic in (TOPIC_FRAME, TOPIC_STATS):
+                if topic in (TOPIC_FRAME, TOPIC_STATS, TOPIC_POSES):
                     out[(topic, record.log_time)] = record.data
                     if topic == TOPIC_FRAME:
                         frame_times.append(record.log_time)
@@ -108,6 +108,18 @@ class LogReader:
         positions, normals = checks.frame_arrays(self.path, index, msg, self.topology.num_vertices,
                                                  self.frames_per_sec)
         return LogFrame(int(msg.frame), float(msg.sim_time), positions, normals)
+
+    @property
+    def colliders_move(self) -> bool:
+        """Whether the log holds /colliders/poses (schema 4: a run in which a collider moves)."""
+        return TOPIC_POSES in self._channels.values()
+
+    def collider_poses(self, index: int):
+        """(names, (C, 12) float64 poses: R row-major, then b) of frame `index`, or None where nothing moves."""
+        if not self.colliders_move:
+            return None
+        msg = self._message(TOPIC_POSES, index)
+        return checks.pose_arrays(self.path, index, msg)
 
     def frames(self, start: int = 0, stop: int | None = None, step: int = 1) -> Iterator[LogFrame]:
         for i in range(*slice(start, stop, step).indices(self.frame_count)):

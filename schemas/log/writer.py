@@ -11,9 +11,9 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from schemas import messages
 from schemas.log.batch import MAX_BYTES, FrameBatch
-from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS, f32_bytes, frame_time_ns,
-                                u32_bytes)
+from schemas.log.format import (MOTION_TOPICS, POSES_KEY, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME,
+                                TOPIC_POSES, TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS,
+                                f32_bytes, f64_bytes, frame_time_ns, u32_bytes)
 
 # The mcap writer's default (ALL) adds an attachment index group even with no attachment, which checkers such
 # as `pymcap-cli doctor` reject as a summary offset pointing at a missing group: name what a log holds.
@@ -54,6 +54,16 @@ class LogWriter:
         self.frames_written = 0  # frames encoded into the log (the batch may hold more)
         self.frames_per_sec = None
         self.closed = False
+
+    def _motion_channel(self, topic):
+        """The channel of a topic only a moving scene has, made on its first message: a still scene's log
+        holds no trace of it."""
+        if topic not in self._channels:
+            name = MOTION_TOPICS[topic].DESCRIPTOR.full_name
+            schema = self._mcap.register_schema(name=name, encoding="protobuf", data=messages.DESCRIPTOR_SET)
+            self._channels[topic] = self._mcap.register_channel(topic=topic, message_encoding="protobuf",
+                                                                schema_id=schema)
+            self._sequence[topic] = 0
 
     def _add(self, topic, message, log_time):
         self._add_data(topic, message.SerializeToString(deterministic=True), log_time)  # same run, same bytes
@@ -97,6 +107,11 @@ class LogWriter:
         self._add_data(TOPIC_FRAME, message, t)
         self._add(TOPIC_STATS, WIRE_TOPICS[TOPIC_STATS](frame=frame, sim_time=sim_time,
                                                         **{k: stats[k] for k in STATS_FIELDS}), t)
+        if stats.get(POSES_KEY) is not None:
+            names, poses = stats[POSES_KEY]
+            self._motion_channel(TOPIC_POSES)
+            self._add(TOPIC_POSES, WIRE_TOPICS[TOPIC_POSES](frame=frame, sim_time=sim_time, colliders=list(names),
+                                                            poses=f64_bytes(poses, 12)), t)
         self.frames_written += 1
 
     def close(self, status: str = "complete", reason: str = "", warm_up_s: float | None = None) -> None:
