@@ -68,9 +68,9 @@ def test_version_1_arrays_read_as_their_own_embedded_schema_says(golden_dir):
         assert np.array_equal(np.frombuffer(decoded[i].positions, "<f4").reshape(-1, 3), log.frame(i).positions)
 
 
-def test_a_fresh_log_is_version_2(fresh_v2):
+def test_a_fresh_log_is_the_current_version(fresh_v2):
     log = open_log(fresh_v2)
-    assert SCHEMA_VERSION == 2 and log.schema_version == 2 and log.run["schema_version"] == "2"
+    assert SCHEMA_VERSION == 4 and log.schema_version == 4 and log.run["schema_version"] == "4"
 
 
 def test_version_2_writes_the_bytes_version_1_wrote(fresh_v2, golden_dir):
@@ -104,11 +104,12 @@ def test_a_newer_schema_version_is_refused(tmp_path, make_scene):
         writer.start()
         sid = writer.register_schema("clothsim.Scene", "protobuf", messages.DESCRIPTOR_SET)
         cid = writer.register_channel("/scene", "protobuf", sid)
-        writer.add_message(cid, 0, messages.Scene(scene_json="{}", schema_version=3).SerializeToString(), 0)
+        writer.add_message(cid, 0, messages.Scene(scene_json="{}", schema_version=SCHEMA_VERSION + 1)
+                           .SerializeToString(), 0)
         tid = writer.register_channel("/cloth/topology", "protobuf", sid)
         writer.add_message(tid, 0, messages.ClothTopology().SerializeToString(), 0)
         writer.finish()
-    with pytest.raises(LogError, match="newer clothsim .log schema 3, this reader knows 1, 2"):
+    with pytest.raises(LogError, match=f"newer clothsim .log schema {SCHEMA_VERSION + 1}, this reader knows 1, 2, 3, 4"):
         open_log(path)
 
 
@@ -150,7 +151,7 @@ def test_pymcap_doctor_rejects_the_mcap_writers_default_index_types(tmp_path):
 
 
 def test_info_prints_the_schema_version(simulated, golden_dir, run_cli):
-    assert "log schema v2" in run_cli("info", str(simulated)).stdout
+    assert f"log schema v{SCHEMA_VERSION}" in run_cli("info", str(simulated)).stdout
     assert "log schema v1" in run_cli("info", str(golden_dir / "pinned2.mcap")).stdout
 
 
