@@ -156,6 +156,7 @@ class Renderer:
         self._cloth_grid = None
         self._spheres, self._planes = [], []
         self._sphere_mesh = None
+        self._placed = ([], [])
         self._textures = {}
         self.set_textures()
 
@@ -184,6 +185,17 @@ class Renderer:
         self._spheres = [_model_matrix(origin, radius * geometry.SPHERE_RENDER_SCALE) for origin, radius in spheres]
         self._planes = [(_Drawable(self.ctx, geometry.plane_mesh(point, normal)), _model_matrix())
                         for point, normal in planes]
+        self._placed = (list(self._spheres), [model for _, model in self._planes])
+
+    def pose_objects(self, sphere_poses=None, plane_poses=None) -> None:
+        """Move the objects of set_objects rigidly: a 4 x 4 matrix (or None: where set_objects put it) per
+        sphere and per plane, applied to the placement set_objects gave it. A moving collider, frame by frame."""
+        spheres, planes = self._placed
+        sphere_poses = sphere_poses or [None] * len(spheres)
+        plane_poses = plane_poses or [None] * len(planes)
+        self._spheres = [base if pose is None else np.asarray(pose) @ base for pose, base in zip(sphere_poses, spheres)]
+        self._planes = [(drawable, base if pose is None else np.asarray(pose) @ base)
+                        for (drawable, _), pose, base in zip(self._planes, plane_poses, planes)]
 
     def set_textures(self, color=None, height=None, cube_faces=None) -> None:
         """color (H, W, 3) uint8, height (H, W) in [0, 1], cube_faces (6, N, N, 3) uint8: an array, a function

@@ -3,12 +3,7 @@ from __future__ import annotations
 
 import math
 
-COLLIDER_KEYS = ("sphere", "plane", "mesh")
-
-
-def _is_still(path: dict) -> bool:
-    return all(not any(k.get("offset", [0, 0, 0])) and not any(k.get("rotation", [0, 0, 0]))
-               for k in path["keyframes"])
+from pipeline.stages.collider_motion import COLLIDER_KEYS, is_still
 
 
 def _path_words(path: dict) -> str:
@@ -32,11 +27,11 @@ def what_moves(scene: dict) -> list[str]:
     for key in COLLIDER_KEYS:
         for i, entry in enumerate(scene.get(key) or []):
             motion = entry.get("motion")
-            if motion is not None and not _is_still(motion):
+            if motion is not None and not is_still(motion):
                 lines.append(f"{key}[{i}]: {_path_words(motion)}")
     cloth = scene["cloth"]
     for i, group in enumerate(cloth.get("pin_motion") or []):
-        if not _is_still(group):
+        if not is_still(group):
             count = len(group["pins"]) if group.get("pins") is not None else len(cloth.get("pinned", []))
             lines.append(f"cloth.pin_motion[{i}]: {count} pinned mass(es), {_path_words(group)}")
     wind = scene.get("simulation", {}).get("wind")

@@ -14,6 +14,7 @@ import numpy as np
 
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
+from pipeline.stages.collider_motion import frame_poses
 from pipeline.stages.logs import malformed
 from pipeline.stages.render_settings import RenderOutputs, RenderSettings, check_uniforms
 from render.camera import fit_to_bounds, reference_camera
@@ -85,9 +86,13 @@ def _bounds(log, frames: range, first) -> tuple:
         if isinstance(frame, Exception):
             break
         lower, upper = np.minimum(lower, frame.positions.min(axis=0)), np.maximum(upper, frame.positions.max(axis=0))
-    for sphere in log.scene.get("sphere", []):
+    for i, sphere in enumerate(log.scene.get("sphere", [])):
         origin, radius = np.asarray(sphere["origin"], dtype=np.float64), float(sphere["radius"])
-        lower, upper = np.minimum(lower, origin - radius), np.maximum(upper, origin + radius)
+        # a moving sphere: everywhere it goes in the rendered frames
+        for pose in [np.identity(4)] + [frame_poses(log, k).get(f"sphere[{i}]", np.identity(4))
+                                        for k in (frames if log.colliders_move else ())]:
+            centre = pose[:3, :3] @ origin + pose[:3, 3]
+            lower, upper = np.minimum(lower, centre - radius), np.maximum(upper, centre + radius)
     return lower, upper
 
 
@@ -140,10 +145,18 @@ def render_frames(log, settings: RenderSettings) -> Iterator[RenderedImage]:
             if isinstance(frame, Exception):
                 raise FramesUnreadable(index, frame)
             renderer.update_cloth(frame.positions, frame.normals)
+            if log.colliders_move:  # each moving collider where it is at this frame
+                _pose_colliders(renderer, log, index)
             for shader in settings.shaders:
                 yield RenderedImage(index, frame.sim_time, shader, renderer.draw(shader, camera, settings.shading))
     finally:
         renderer.release()
+
+
+def _pose_colliders(renderer, log, index: int) -> None:
+    poses = frame_poses(log, index)
+    renderer.pose_objects([poses.get(f"sphere[{i}]") for i in range(len(log.scene.get("sphere", [])))],
+                          [poses.get(f"plane[{i}]") for i in range(len(log.scene.get("plane", [])))])
 
 
 def render_log(log, settings: RenderSettings, outputs: RenderOutputs, quiet: bool = False) -> RenderReport:

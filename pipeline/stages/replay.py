@@ -131,6 +131,6 @@ def _stream(log, chosen: range, sinks: list, quiet: bool):
 def _send(rec, log, pending: list, pinned, replayed: list) -> None:
     indices = [i for i, _, _ in pending]
     send_frames(rec, [f for _, f, _ in pending], [s for _, _, s in pending],
-                [log.frame_times[i] for i in indices], pinned)
+                [log.frame_times[i] for i in indices], pinned, log)
     replayed.extend(indices)
     pending.clear()

@@ -7,6 +7,9 @@ import json
 import numpy as np
 import rerun as rr
 
+from pipeline.stages.collider_motion import moving_colliders
+from pipeline.stages.rerun_motion import log_moving_static, send_poses
+
 WORLD = "/world"
 CLOTH = "/world/cloth"
 PINNED = "/world/pinned"
@@ -44,17 +47,32 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
                                          albedo_factor=CLOTH_COLOR), static=True)
     if len(topology.pinned):
         rec.log(PINNED, rr.Points3D.from_fields(radii=0.012, colors=PINNED_COLOR), static=True)
+    moving = set(moving_colliders(log.scene))  # drawn under /world/moving, each with a pose per frame
+    shapes = {}
     spheres = log.scene.get("sphere") or []
     if spheres:
         inset = collider_inset(log)
-        rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in spheres],
-                                         radii=[max(s["radius"] - inset, 0.5 * s["radius"]) for s in spheres],
-                                         colors=COLLIDER_COLOR, fill_mode="solid"), static=True)
+        for i, s in enumerate(spheres):
+            shapes[f"sphere[{i}]"] = rr.Ellipsoids3D(centers=[s["origin"]], radii=[max(s["radius"] - inset, 0.5 * s["radius"])],
+                                                     colors=COLLIDER_COLOR, fill_mode="solid")
+        still = [s for i, s in enumerate(spheres) if f"sphere[{i}]" not in moving]
+        if still:
+            rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in still],
+                                             radii=[max(s["radius"] - inset, 0.5 * s["radius"]) for s in still],
+                                             colors=COLLIDER_COLOR, fill_mode="solid"), static=True)
     planes = log.scene.get("plane") or []
     if planes:
-        vertices, normals, triangles = plane_quads(planes, cloth_center, collider_inset(log))
-        rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
-                                  albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+        for i, plane in enumerate(planes):
+            if f"plane[{i}]" in moving:
+                vertices, normals, triangles = plane_quads([plane], cloth_center, collider_inset(log))
+                shapes[f"plane[{i}]"] = rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals,
+                                                  triangle_indices=triangles, albedo_factor=(*COLLIDER_COLOR, 200))
+        still = [p for i, p in enumerate(planes) if f"plane[{i}]" not in moving]
+        if still:
+            vertices, normals, triangles = plane_quads(still, cloth_center, collider_inset(log))
+            rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
+                                      albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+    log_moving_static(rec, log, shapes)
     for field, path in STAT_SERIES.items():
         rec.log(path, rr.SeriesLines(names=field.replace("_", " ")), static=True)
     rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
@@ -119,7 +137,8 @@ def scene_markdown(log) -> str:
     return "\n".join(lines) + "\n"
 
 
-def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: list, pinned: np.ndarray) -> None:
+def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: list, pinned: np.ndarray,
+                log=None) -> None:
     """One rerun chunk per entity for a batch of consecutive frames: far fewer calls than a log() per frame."""
     count = len(frames)
     indexes = [rr.TimeColumn(FRAME_TIMELINE, sequence=[f.frame for f in frames]),
@@ -133,3 +152,5 @@ def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: li
             positions=np.concatenate([f.positions[pinned] for f in frames])).partition([len(pinned)] * count))
     for field, path in STAT_SERIES.items():
         rec.send_columns(path, indexes, rr.Scalars.columns(scalars=np.asarray([s[field] for s in stats], float)))
+    if log is not None:  # the moving colliders' poses
+        send_poses(rec, log, indexes, [f.frame for f in frames])

@@ -5,7 +5,9 @@
   /scene/colliders  foxglove.SceneUpdate, once at t = 0: each sphere a SpherePrimitive, each plane a thin
                     CubePrimitive, in frame "cloth"
   /tf               foxglove.FrameTransform, once at t = 0: Foxglove's z-up "world" to the cloth's y-up "cloth"
-                    frame (+90 degrees about x, so the cloth's +y is the world's +z)
+                    frame (+90 degrees about x, so the cloth's +y is the world's +z); and for each moving
+                    collider, every exported frame: "cloth" to its own frame ("sphere_0", ...), the logged pose
+                    taking its scene placement to the frame's, in which its entity is drawn
   /scene            clothsim.Scene, copied from the log;  /solver/stats  clothsim.SolverStats, copied per frame
 
 log_time = publish_time = the log's (sim_time in nanoseconds). The per-vertex bytes are written with numpy
@@ -19,6 +21,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from pipeline.stages.export import protowire
 from pipeline.stages.export.frames import read_frame, read_stats
+from pipeline.stages.collider_motion import entity_name, frame_poses, moving_colliders, quaternion
 from pipeline.stages.export.geometry import plane_half_size, plane_rotation
 from schemas import foxglove, messages
 from schemas.log import frame_time_ns
@@ -62,15 +65,19 @@ def mesh_update(ns: int, positions: np.ndarray, head: bytes, indices: bytes) -> 
     return protowire.length_delimited(UPDATE_ENTITIES, entity)
 
 
-def colliders_update(scene: dict) -> bytes:
+def colliders_update(scene: dict, moving=()) -> bytes:
+    """Each collider at its scene placement, in frame "cloth", or in its own frame if it is in `moving`."""
     cloth, entities = scene.get("cloth", {}), []
+    frame_of = {name: entity_name(name) for name in moving}
     for i, s in enumerate(scene.get("sphere", [])):
         d = 2.0 * float(s["radius"])
-        entities.append(SceneEntity(timestamp=_stamp(0), frame_id=CLOTH, id=f"sphere_{i}", spheres=[
+        entities.append(SceneEntity(timestamp=_stamp(0), frame_id=frame_of.get(f"sphere[{i}]", CLOTH),
+                                    id=f"sphere_{i}", spheres=[
             Sphere(pose=_pose(s["origin"]), size=Vector3(x=d, y=d, z=d), color=_color(COLLIDER_RGBA))]))
     for i, p in enumerate(scene.get("plane", [])):
         side = 2.0 * plane_half_size(cloth)
-        entities.append(SceneEntity(timestamp=_stamp(0), frame_id=CLOTH, id=f"plane_{i}", cubes=[
+        entities.append(SceneEntity(timestamp=_stamp(0), frame_id=frame_of.get(f"plane[{i}]", CLOTH),
+                                    id=f"plane_{i}", cubes=[
             Cube(pose=_pose(p["point"], plane_rotation(p["normal"])), size=Vector3(x=side, y=side, z=PLANE_THICKNESS),
                  color=_color(COLLIDER_RGBA))]))
     return SceneUpdate(entities=entities).SerializeToString()
@@ -87,6 +94,15 @@ def world_to_cloth() -> bytes:
     return FrameTransform(timestamp=_stamp(0), parent_frame_id=WORLD, child_frame_id=CLOTH,
                           translation=Vector3(), rotation=Quaternion(x=math.sin(half), y=0.0, z=0.0,
                                                                      w=math.cos(half))).SerializeToString()
+
+
+def collider_transform(ns: int, name: str, pose: np.ndarray) -> bytes:
+    """The FrameTransform from "cloth" to a moving collider's own frame at one frame."""
+    x, y, z, w = quaternion(pose[:3, :3])
+    b = pose[:3, 3]
+    return FrameTransform(timestamp=_stamp(ns), parent_frame_id=CLOTH, child_frame_id=entity_name(name),
+                          translation=Vector3(x=float(b[0]), y=float(b[1]), z=float(b[2])),
+                          rotation=Quaternion(x=float(x), y=float(y), z=float(z), w=float(w))).SerializeToString()
 
 
 def write(log, frames: range, path, tick) -> None:
@@ -112,11 +128,14 @@ def write(log, frames: range, path, tick) -> None:
 
         start = frame_time_ns(frames[0], fps)
         add(TOPIC_TF, start, world_to_cloth())
-        add(TOPIC_COLLIDERS, start, colliders_update(log.scene))
+        moving = moving_colliders(log.scene) if log.colliders_move else []
+        add(TOPIC_COLLIDERS, start, colliders_update(log.scene, moving))
         add("/scene", start, _scene_message(log))
         for index in frames:
             frame, ns = read_frame(log, index), frame_time_ns(index, fps)
             add(TOPIC_MESH, ns, mesh_update(ns, frame.positions, head, indices))
+            for name, pose in (frame_poses(log, index) if moving else {}).items():
+                add(TOPIC_TF, ns, collider_transform(ns, name, pose))
             stats = messages.SolverStats(**read_stats(log, index))
             add("/solver/stats", ns, stats.SerializeToString(deterministic=True))
             tick()

@@ -3,7 +3,9 @@
   /World                  the default prim; the stage is y-up, in metres
   /World/Cloth            UsdGeom.Mesh: faces from the topology, `st` from its uvs, points, normals and extent
                           time-sampled, one sample per exported frame at time code k = log frame k
-  /World/Colliders/...    each sphere a UsdGeom.Sphere, each plane a large quad (a UsdGeom.Mesh)
+  /World/Colliders/...    each sphere a UsdGeom.Sphere, each plane a large quad (a UsdGeom.Mesh); a moving one
+                          has a transform op `xformOp:transform:motion` (first in its op order) with a time
+                          sample per exported frame: the logged pose that takes its scene placement to the frame's
 
 timeCodesPerSecond = framesPerSecond = the log's frame rate, so time code k plays at the log's sim_time.
 pxr comes from the optional `usd` extra (usd-core); the rest of clothsim never imports it."""
@@ -12,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.errors import UserError
+from pipeline.stages.collider_motion import entity_name, frame_poses, moving_colliders
 from pipeline.stages.export.geometry import plane_quad
 
 SUFFIX = ".usdc"
@@ -72,7 +75,29 @@ def write(log, frames: range, path, tick) -> None:
         tick()
 
     _colliders(stage, log, Gf, Sdf, UsdGeom, Vt)
+    _animate_colliders(stage, log, frames, Gf, Usd, UsdGeom)
     stage.GetRootLayer().Export(str(path))
+
+
+def _animate_colliders(stage, log, frames: range, Gf, Usd, UsdGeom) -> None:
+    """A time-sampled transform op, applied after the prim's own placement, on every moving collider."""
+    names = moving_colliders(log.scene) if log.colliders_move else []
+    ops = {}
+    for name in names:
+        prim = stage.GetPrimAtPath(f"/World/Colliders/{entity_name(name)}")
+        if not prim.IsValid():
+            continue
+        xformable = UsdGeom.Xformable(prim)
+        placed = xformable.GetOrderedXformOps()
+        op = xformable.AddTransformOp(opSuffix="motion")
+        xformable.SetXformOpOrder([op] + placed)  # the first op is the outermost: pose after placement
+        ops[name] = op
+    for index in frames if ops else ():
+        poses = frame_poses(log, index)
+        for name, op in ops.items():
+            m = poses.get(name)
+            if m is not None:
+                op.Set(Gf.Matrix4d(*m.T.ravel().tolist()), Usd.TimeCode(index))  # USD's matrices act on rows
 
 
 def _colliders(stage, log, Gf, Sdf, UsdGeom, Vt) -> None:
