@@ -12,7 +12,7 @@ SHADER ?= phong
 FRAMES ?=
 SIZE ?= 800x600
 OUT ?= out
-SCENES := pinned2 pinned4 sphere plane selfCollision
+SCENES := pinned2 pinned4 sphere plane selfCollision flag rollingSphere
 DEMO_SECONDS ?= 3
 
 FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
@@ -82,10 +82,14 @@ SHADER_pinned4 := normal
 SHADER_sphere := mirror
 SHADER_plane := texture
 SHADER_selfCollision := phong
+SHADER_flag := phong
+SHADER_rollingSphere := phong
 # and a camera that shows it: cloths that end up lying down are seen from 40 degrees above
 CAMERA_plane := --camera-phi 50
 CAMERA_selfCollision := --camera-phi 50
 CAMERA_sphere := --camera-phi 70
+CAMERA_flag := --camera-theta 60 --camera-phi 70
+CAMERA_rollingSphere := --camera-phi 75
 CAMERA ?=
 RENDER_FRAMES ?=
 VIDEO_FRAMES := ::3
