@@ -53,7 +53,8 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
     if spheres:
         inset = collider_inset(log)
         for i, s in enumerate(spheres):
-            shapes[f"sphere[{i}]"] = rr.Ellipsoids3D(centers=[s["origin"]], radii=[max(s["radius"] - inset, 0.5 * s["radius"])],
+            shapes[f"sphere[{i}]"] = rr.Ellipsoids3D(centers=[s["origin"]],
+                                                     radii=[max(s["radius"] - inset, 0.5 * s["radius"])],
                                                      colors=COLLIDER_COLOR, fill_mode="solid")
         still = [s for i, s in enumerate(spheres) if f"sphere[{i}]" not in moving]
         if still:

@@ -103,7 +103,8 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         for frame in simulator.frames(frames):
             if writer is not None:
                 started = time.perf_counter()
-                stats = frame.stats if frame.collider_poses is None else {**frame.stats, POSES_KEY: frame.collider_poses}
+                stats = frame.stats if frame.collider_poses is None else \
+                    {**frame.stats, POSES_KEY: frame.collider_poses}  # the moving colliders' poses
                 writer.write_frame(frame.index, frame.sim_time, frame.positions, frame.normals, stats)
                 log_s += time.perf_counter() - started
             written += 1

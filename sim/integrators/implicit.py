@@ -23,7 +23,8 @@ class ImplicitIntegrator:
         self._blocks = np.zeros((self._springs.shape[0], 6))
         self._work = [np.zeros((n, 3)) for _ in range(7)]  # force, dv, r, z, p, q, preconditioner
         self._damping_rate = model.damping / model.dt
-        self.wind = wind_args(model.wind, model.triangles, model.num_masses, model.dt, self.corrections.clock)
+        self.wind = wind_args(model.wind, model.num_width_points, model.num_height_points, model.dt,
+                              self.corrections.clock)
         self.last_iterations = 0
         self.total_iterations = 0
 

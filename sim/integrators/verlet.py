@@ -42,7 +42,7 @@ class VerletIntegrator:
                                    ks=model.direction_ks, external=model.mass * model.gravity,  # gravity only
                                    mass=model.mass, keep=1.0 - model.damping, dt=model.dt,
                                    nw=nw, nh=nh, chunks=self.chunks,
-                                   wind=wind_args(model.wind, model.triangles, model.num_masses, model.dt,
+                                   wind=wind_args(model.wind, model.num_width_points, model.num_height_points, model.dt,
                                                   self.corrections.clock))
         self._kernel = forces_verlet_parallel if self.parallel else forces_verlet_serial
         self._substeps = verlet_substeps_parallel if self.parallel else verlet_substeps

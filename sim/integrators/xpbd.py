@@ -26,7 +26,8 @@ class XPBDIntegrator:
         self._inverse_mass = np.where(model.pinned, 0.0, 1.0 / model.mass)
         self._lambdas = np.zeros(self._springs.shape[0])
         self._damping_rate = model.damping / model.dt
-        self.wind = wind_args(model.wind, model.triangles, model.num_masses, model.dt, self.corrections.clock)
+        self.wind = wind_args(model.wind, model.num_width_points, model.num_height_points, model.dt,
+                              self.corrections.clock)
 
     @property
     def counters(self) -> np.ndarray:

@@ -95,7 +95,7 @@ def implicit_step(x, x_last, pinned, springs, rest, ks, mass, gravity, damping_r
     if extra_on:
         for i in range(n):
             for c in range(3):
-                force[i, c] += extra_force[i, c]
+                force[i, c] += extra_force[c, i]
     h2 = dt * dt
     diagonal_mass = mass * (1.0 + damping_rate * dt)
     # r = dt (f + M g - c M v) - dt^2 H v, with v = (x - x_last) / dt; q holds v, then H v

@@ -121,8 +121,9 @@ def forces_verlet_rows(x_last, pinned, p, rest, ks, external, mass, keep, dt, j0
         sum_row(springs_buf[j % 3], springs_buf[(j + 1) % 3], springs_buf[(j + 2) % 3], external, nw, acc)
         if wind_on:  # after the springs' sum, so a windless run keeps its bits
             for c in range(3):
+                row = wind_force[c, j * nw:(j + 1) * nw]
                 for i in range(nw):
-                    acc[c, i] += wind_force[j * nw + i, c]
+                    acc[c, i] += row[i]
         verlet_row(p, j, nw, acc, mass, keep, dt, x_last, pinned, x_out, x_last_out)
 
 

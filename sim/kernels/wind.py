@@ -32,8 +32,11 @@ class WindArgs(NamedTuple):
     weights: np.ndarray  # (GUST_WAVES,) summing to 1
     dt: float  # the substep: time = clock * dt
     clock: np.ndarray  # (1,) int64: substeps done, shared with the corrections, which count them
-    triangles: np.ndarray  # (M, 3) int64
-    force: np.ndarray  # (N, 3) scratch: the last wind force on every mass
+    shape: tuple  # (nh, nw) of the cloth grid
+    grid: np.ndarray  # (6, N) scratch: positions, then velocities / 3, as coordinate planes
+    quads: np.ndarray  # (2, 3, (nh + 1) (nw + 1)) scratch: a third of each quad's two triangle forces, 0 margin
+    rows: np.ndarray  # (3, nw) scratch: a row of triangles' crosses
+    force: np.ndarray  # (3, N) scratch: the last wind force on every mass, a plane per coordinate
 
 
 def gust_waves(period: float, seed: int):
@@ -45,16 +48,20 @@ def gust_waves(period: float, seed: int):
     return periods, phases, weights / weights.sum()
 
 
-def wind_args(wind: dict | None, triangles, num_masses: int, dt: float, clock) -> WindArgs:
-    """WindArgs of the scene's `simulation.wind` (None or drag 0: off, with placeholders of the same types)."""
+def wind_args(wind: dict | None, nw: int, nh: int, dt: float, clock) -> WindArgs:
+    """WindArgs of the scene's `simulation.wind` (None or drag 0: off, with placeholders of the same types)
+    over the nw x nh cloth grid (sim.grid's two triangles a quad)."""
     on = wind is not None and float(wind.get("drag", 0.0)) > 0.0
-    gust = (wind or {}).get("gust") or {}
+    wind = wind or {}
+    gust = wind.get("gust") or {}
     periods, phases, weights = gust_waves(float(gust.get("period", 1.0)), int(gust.get("seed", 0)))
-    return WindArgs(on=on, velocity=np.array((wind or {}).get("velocity", [0.0, 0.0, 0.0]), dtype=np.float64),
-                    drag=float((wind or {}).get("drag", 0.0)), amplitude=float(gust.get("amplitude", 0.0)),
+    nw, nh = (nw, nh) if on else (1, 1)
+    return WindArgs(on=on, velocity=np.array(wind.get("velocity", [0.0, 0.0, 0.0]), dtype=np.float64),
+                    drag=float(wind.get("drag", 0.0)), amplitude=float(gust.get("amplitude", 0.0)),
                     periods=periods, phases=phases, weights=weights, dt=float(dt), clock=clock,
-                    triangles=np.ascontiguousarray(triangles, dtype=np.int64) if on else np.zeros((1, 3), np.int64),
-                    force=np.zeros((num_masses if on else 1, 3)))
+                    shape=(int(nh), int(nw)), grid=np.zeros((6, nh * nw)),
+                    quads=np.zeros((2, 3, (nh + 1) * (nw + 1))), rows=np.zeros((3, nw)),
+                    force=np.zeros((3, nw * nh)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -66,34 +73,69 @@ def gust_factor(amplitude, periods, phases, weights, t):
     return 1.0 + amplitude * s
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _cross_row(g, a, b, c, n, rows):
+    """rows[0:3, i] = (c - a) x (b - a) (twice the area along the normal) of n triangles whose corners are the
+    masses a + i, b + i, c + i of the planes g. Two arrays a loop, indexed straight: it vectorises."""
+    for i in range(n):
+        e1x, e1y, e1z = g[0, c + i] - g[0, a + i], g[1, c + i] - g[1, a + i], g[2, c + i] - g[2, a + i]
+        e2x, e2y, e2z = g[0, b + i] - g[0, a + i], g[1, b + i] - g[1, a + i], g[2, b + i] - g[2, a + i]
+        rows[0, i] = e1y * e2z - e1z * e2y
+        rows[1, i] = e1z * e2x - e1x * e2z
+        rows[2, i] = e1x * e2y - e1y * e2x
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _pressure_row(g, a, b, c, ux, uy, uz, k, n, rows, out, at):
+    """out[0:3, at + i] = k (r . n) n / |n|, n = rows[0:3, i], r = u - the mean velocity of masses a + i, b + i,
+    c + i (planes 3-5 of g, already divided by 3); 0 for a collapsed triangle."""
+    for i in range(n):
+        rx = ux - (g[3, a + i] + g[3, b + i] + g[3, c + i])
+        ry = uy - (g[4, a + i] + g[4, b + i] + g[4, c + i])
+        rz = uz - (g[5, a + i] + g[5, b + i] + g[5, c + i])
+        nx, ny, nz = rows[0, i], rows[1, i], rows[2, i]
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        f = k * (rx * nx + ry * ny + rz * nz) / norm if norm > 0.0 else 0.0
+        out[0, at + i] = f * nx
+        out[1, at + i] = f * ny
+        out[2, at + i] = f * nz
+
+
 @njit(cache=True, error_model="numpy")
 def wind_forces(x, x_last, wind):
-    """wind.force = the wind's force on every mass of (x, x_last) at the clock's time. One thread: each
-    triangle adds to three masses, and the pass is a few percent of a substep."""
-    force, tri = wind.force, wind.triangles
-    dt = wind.dt
-    scale = gust_factor(wind.amplitude, wind.periods, wind.phases, wind.weights, wind.clock[0] * dt)
+    """wind.force = the wind's force on every mass of (x, x_last) at the clock's time. Over the grid's quads
+    (a = (i, j), b = (i + 1, j), c = (i, j + 1), d = (i + 1, j + 1)), triangles (a, c, b) and (b, c, d) as
+    sim.grid winds them: positions and velocities as planes, then a row of quads at a time each triangle's
+    cross and a third of its force (each vertex's share), then each mass gathers the thirds of its up to six
+    triangles. Every loop runs along a row over two or three arrays, so each vectorises. One thread."""
+    g, force = wind.grid, wind.force
+    nh, nw = wind.shape[0], wind.shape[1]
+    scale = gust_factor(wind.amplitude, wind.periods, wind.phases, wind.weights, wind.clock[0] * wind.dt)
     ux, uy, uz = wind.velocity[0] * scale, wind.velocity[1] * scale, wind.velocity[2] * scale
-    force[:] = 0.0
-    inv3dt = 1.0 / (3.0 * dt)
-    for m in range(tri.shape[0]):
-        a, b, c = tri[m, 0], tri[m, 1], tri[m, 2]
-        e1x, e1y, e1z = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[b, 2] - x[a, 2]
-        e2x, e2y, e2z = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1], x[c, 2] - x[a, 2]
-        cx, cy, cz = e1y * e2z - e1z * e2y, e1z * e2x - e1x * e2z, e1x * e2y - e1y * e2x
-        norm = np.sqrt(cx * cx + cy * cy + cz * cz)
-        if norm == 0.0:
-            continue
-        # the air's velocity relative to the triangle's, whose velocity is its vertices' mean
-        rx = ux - (x[a, 0] - x_last[a, 0] + x[b, 0] - x_last[b, 0] + x[c, 0] - x_last[c, 0]) * inv3dt
-        ry = uy - (x[a, 1] - x_last[a, 1] + x[b, 1] - x_last[b, 1] + x[c, 1] - x_last[c, 1]) * inv3dt
-        rz = uz - (x[a, 2] - x_last[a, 2] + x[b, 2] - x_last[b, 2] + x[c, 2] - x_last[c, 2]) * inv3dt
-        f = wind.drag * (rx * cx + ry * cy + rz * cz) / (6.0 * norm)  # drag (r . c) c / (2 |c|), a third each
-        fx, fy, fz = f * cx, f * cy, f * cz
-        for v in (a, b, c):
-            force[v, 0] += fx
-            force[v, 1] += fy
-            force[v, 2] += fz
+    third_v = 1.0 / (3.0 * wind.dt)  # velocities a third each: their sum is the triangle's mean
+    for k in range(nh * nw):  # one pass over the masses, each read once
+        px, py, pz = x[k, 0], x[k, 1], x[k, 2]
+        g[0, k], g[1, k], g[2, k] = px, py, pz
+        g[3, k] = (px - x_last[k, 0]) * third_v
+        g[4, k] = (py - x_last[k, 1]) * third_v
+        g[5, k] = (pz - x_last[k, 2]) * third_v
+    m, third_drag, rows = nw - 1, wind.drag / 6.0, wind.rows  # drag (r . c) c / (2 |c|), a third of it
+    t1, t2 = wind.quads[0], wind.quads[1]  # (3, (nh + 1) (nw + 1)): quad (i, j) at (j + 1) (nw + 1) + i + 1
+    for j in range(nh - 1):
+        a, c, at = j * nw, (j + 1) * nw, (j + 1) * (nw + 1) + 1
+        _cross_row(g, a, a + 1, c, m, rows)  # (a, c, b)
+        _pressure_row(g, a, a + 1, c, ux, uy, uz, third_drag, m, rows, t1, at)
+        _cross_row(g, a + 1, c + 1, c, m, rows)  # (b, c, d)
+        _pressure_row(g, a + 1, c + 1, c, ux, uy, uz, third_drag, m, rows, t2, at)
+    # mass (i, j) is a of quad (i, j) [t1], b of (i - 1, j) [t1, t2], c of (i, j - 1) [t1, t2], d of
+    # (i - 1, j - 1) [t2]; the margin of quads holds zeros
+    w = nw + 1
+    for c in range(3):
+        for j in range(nh):
+            here, up, out = (j + 1) * w, j * w, j * nw
+            for i in range(nw):
+                force[c, out + i] = ((t1[c, here + i + 1] + t1[c, here + i] + t2[c, here + i])
+                                     + (t1[c, up + i + 1] + t2[c, up + i + 1] + t2[c, up + i]))
 
 
 @njit(cache=True, error_model="numpy")
@@ -102,4 +144,4 @@ def add_wind_step(x_out, pinned, force, scale):
     for i in range(x_out.shape[0]):
         if not pinned[i]:
             for c in range(3):
-                x_out[i, c] += force[i, c] * scale
+                x_out[i, c] += force[c, i] * scale

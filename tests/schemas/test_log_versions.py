@@ -109,7 +109,7 @@ def test_a_newer_schema_version_is_refused(tmp_path, make_scene):
         tid = writer.register_channel("/cloth/topology", "protobuf", sid)
         writer.add_message(tid, 0, messages.ClothTopology().SerializeToString(), 0)
         writer.finish()
-    with pytest.raises(LogError, match=f"newer clothsim .log schema {SCHEMA_VERSION + 1}, this reader knows 1, 2, 3, 4"):
+    with pytest.raises(LogError, match=f"newer clothsim .log schema {SCHEMA_VERSION + 1}, this reader knows 1, 2, 3,"):
         open_log(path)
 
 

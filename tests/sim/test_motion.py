@@ -140,3 +140,26 @@ def test_poses_at_is_the_kernel_pose():
     out = np.empty(12)
     path_pose(table, 0, 0.4, out)
     assert np.array_equal(poses_at(table, 0.4)[0], out)
+
+
+def test_the_wind_kernel_is_the_per_triangle_formula(make_scene):
+    """The row-wise kernel against the formula written out per triangle in numpy, on a crumpled moving state."""
+    from sim.kernels.wind import gust_factor, wind_args, wind_forces
+    scene = make_scene(cloth={"num_width_points": 7, "num_height_points": 5})
+    model = build_model(scene)
+    rng = np.random.default_rng(1)
+    x = model.rest_positions + rng.normal(scale=0.05, size=model.rest_positions.shape)
+    x_last = x - rng.normal(scale=0.002, size=x.shape)
+    spec = {"velocity": [1.0, -2.0, 3.0], "drag": 0.7, "gust": {"amplitude": 0.4, "period": 0.5, "seed": 2}}
+    clock = np.array([123], dtype=np.int64)
+    wind = wind_args(spec, 7, 5, model.dt, clock)
+    wind_forces(x, x_last, wind)
+    u = np.array(spec["velocity"]) * gust_factor(0.4, wind.periods, wind.phases, wind.weights, 123 * model.dt)
+    expected = np.zeros_like(x)
+    v = (x - x_last) / model.dt
+    for a, b, c in model.triangles.astype(int):
+        cross = np.cross(x[b] - x[a], x[c] - x[a])
+        area, normal = np.linalg.norm(cross) / 2, cross / np.linalg.norm(cross)
+        force = 0.7 * area * np.dot(u - v[[a, b, c]].mean(0), normal) * normal  # drag A ((u - v) . n) n
+        expected[[a, b, c]] += force / 3
+    assert np.allclose(wind.force.T, expected, rtol=1e-12, atol=1e-15)
