@@ -2,13 +2,15 @@
 
 A loaded scene is a plain dict in the reference's own keys, with every default of the `simulation` block
 filled in, `sphere`/`plane` always lists and plane normals unit length, so `sim` can build from it without
-knowing anything about files or schemas.
+knowing anything about files or schemas. A `mesh` key, where given, is a list too, each entry's file read
+and checked here (schemas.meshes), its transform's defaults filled in and its absolute path in `resolved_file`.
 """
 from __future__ import annotations
 
 import copy
 import json
 import math
+import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -54,19 +56,44 @@ def _key_path(parts) -> str:
     return out or "(top level)"
 
 
-def parse_override(text: str) -> tuple[list[str], object]:
-    """`cloth.ks=5000` -> (['cloth', 'ks'], 5000). The value is JSON where it parses, else a string."""
+_INDEXED = re.compile(r"^([^\[\]]+)((?:\[\d+\])*)$")
+
+
+def parse_override(text: str) -> tuple[list, object]:
+    """`cloth.ks=5000` -> (['cloth', 'ks'], 5000); `mesh[0].scale=2` -> (['mesh', 0, 'scale'], 2). The value is
+    JSON where it parses, else a string."""
     if "=" not in text:
         raise SceneError(f"--set {text}: expected KEY.PATH=VALUE")
     key, raw = text.split("=", 1)
-    parts = [p for p in key.strip().split(".")]
-    if not all(parts):
-        raise SceneError(f"--set {text}: empty key in '{key}'")
+    parts = []
+    for name in key.strip().split("."):
+        match = _INDEXED.match(name)
+        if not name or match is None:
+            raise SceneError(f"--set {text}: empty key in '{key}'" if not name else
+                             f"--set {text}: '{name}' is not a key or key[index]")
+        parts.append(match.group(1))
+        parts.extend(int(i) for i in re.findall(r"\d+", match.group(2)))
     try:
         value = json.loads(raw)
     except json.JSONDecodeError:
         value = raw
     return parts, value
+
+
+def _child(node, part, following, text, parts, i):
+    """The value at `part` of node, made an object where it is missing. Indexing a single object makes it a
+    list of one (`mesh[0]` of a scene whose `mesh` is one object), as loading does anyway."""
+    if isinstance(part, int):
+        if not isinstance(node, list) or part >= len(node):
+            size = len(node) if isinstance(node, list) else 0
+            raise SceneError(f"--set {text}: {_key_path(parts[: i + 1])}: no such item (there are {size})")
+        return node[part]
+    child = node.get(part)
+    if child is None:
+        child = node[part] = [] if isinstance(following, int) else {}
+    elif isinstance(following, int) and isinstance(child, dict):
+        child = node[part] = [child]
+    return child
 
 
 def apply_overrides(raw: dict, overrides) -> dict:
@@ -75,13 +102,14 @@ def apply_overrides(raw: dict, overrides) -> dict:
         parts, value = parse_override(text)
         node = scene
         for i, part in enumerate(parts[:-1]):
-            child = node.get(part) if isinstance(node, dict) else None
-            if child is None:
-                child = node[part] = {}
-            if not isinstance(child, dict):
-                raise SceneError(f"--set {text}: {_key_path(parts[: i + 1])} is not an object")
-            node = child
-        node[parts[-1]] = value
+            node = _child(node, part, parts[i + 1], text, parts, i)
+            if not isinstance(node, dict if isinstance(parts[i + 1], str) else list):
+                kind = "an object" if isinstance(parts[i + 1], str) else "a list"
+                raise SceneError(f"--set {text}: {_key_path(parts[: i + 1])} is not {kind}")
+        last = parts[-1]
+        if isinstance(last, int) and last >= len(node):
+            raise SceneError(f"--set {text}: {_key_path(parts)}: no such item (there are {len(node)})")
+        node[last] = value
     return scene
 
 
@@ -111,6 +139,8 @@ def _fill_defaults(scene: dict) -> dict:
     for key in ("sphere", "plane"):
         value = scene.get(key)
         scene[key] = [] if value is None else (value if isinstance(value, list) else [value])
+    if "mesh" in scene:  # only where given: a scene of the reference's keys stays the reference's, in every log
+        scene["mesh"] = scene["mesh"] if isinstance(scene["mesh"], list) else [scene["mesh"]]
     scene["cloth"].setdefault("pinned", [])
     return scene
 
@@ -127,9 +157,10 @@ def _blame(origin: str, path, overrides) -> str:
     return origin
 
 
-def validate_scene(raw: object, origin: str = "<scene>", overrides=()) -> dict:
+def validate_scene(raw: object, origin: str = "<scene>", overrides=(), base: Path | None = None) -> dict:
     """Validate a parsed scene and return it normalised; raise SceneError naming origin and key path (and
-    the override, of `overrides` applied to the file, that set a bad value)."""
+    the override, of `overrides` applied to the file, that set a bad value). Mesh files are read relative to
+    `base` (the scene file's folder; the working directory when not given) and checked here."""
     import jsonschema  # here: the stages that only read logs never validate a scene, and it takes 40 ms
     validator = jsonschema.Draft202012Validator(scene_schema())
     error = jsonschema.exceptions.best_match(validator.iter_errors(raw))
@@ -157,7 +188,19 @@ def validate_scene(raw: object, origin: str = "<scene>", overrides=()) -> dict:
             raise SceneError(f"{_blame(origin, ['plane', i, 'normal'], overrides)}: plane[{i}].normal: must be a "
                              f"non-zero vector")
         plane["normal"] = [c / norm for c in plane["normal"]]
+    _check_meshes(scene, origin, overrides, Path.cwd() if base is None else base)
     return scene
+
+
+def _check_meshes(scene: dict, origin: str, overrides, base: Path) -> None:
+    from schemas.meshes import MeshFileError, load_mesh, normalise_entry
+    for i, entry in enumerate(scene.get("mesh", [])):
+        normalise_entry(entry, base)
+        try:
+            load_mesh(entry)
+        except MeshFileError as exc:
+            where = _blame(origin, ["mesh", i, "file"], overrides)
+            raise SceneError(f"{where}: mesh[{i}].file: {entry['file']}: {exc}") from None
 
 
 def resize_overrides(name_or_path: str | Path, points: int, height_points: int | None = None) -> list[str]:
@@ -192,4 +235,4 @@ def load_scene(name_or_path: str | Path, overrides=()) -> tuple[dict, Path]:
         if not isinstance(raw, dict):
             raise SceneError(f"{path}: (top level): must be an object")
         raw = apply_overrides(raw, overrides)
-    return validate_scene(raw, str(path), overrides), path
+    return validate_scene(raw, str(path), overrides, path.resolve().parent), path

@@ -2,9 +2,9 @@
 
 This package imports numpy and numba only. Files, logs and pictures are the pipeline's business.
 """
-from sim.model import Model, build_model
+from sim.model import Model, build_model, prepare_meshes
 from sim.modes import SelfCollision
 from sim.state import State
 from sim.simulator import Frame, SimulationDiverged, Simulator
 
-__all__ = ["Model", "build_model", "SelfCollision", "State", "Frame", "SimulationDiverged", "Simulator"]
+__all__ = ["Model", "build_model", "prepare_meshes", "SelfCollision", "State", "Frame", "SimulationDiverged", "Simulator"]

@@ -13,6 +13,7 @@ from sim.kernels.collisions import Colliders
 from sim.kernels.constraint import MAX_STRETCH, stretch_pass, stretch_tables
 from sim.kernels.self_collision import SelfCollisionArgs, hash_tables, self_collide
 from sim.kernels.springs import DIRECTIONS
+from sim.mesh_grid import mesh_args
 from sim.kernels.substeps import (CONSTRAINT_CORRECTIONS, OBJECT_CONTACTS, SELF_CONTACTS,  # noqa: F401 (re-exported)
                                   CorrectionArgs, correct)
 from sim.modes import SelfCollision
@@ -32,8 +33,10 @@ class Corrections:
                 on=on, neighbours=model.self_collision is SelfCollision.NEIGHBOURS, box=model.hash_box,
                 thickness=float(model.thickness), substeps=float(model.substeps),
                 tables=self.hash if on else hash_tables(1)),  # a placeholder of the same types: one compilation
-            colliders=Colliders(has_objects=model.planes.shape[0] + model.spheres.shape[0] > 0, planes=model.planes,
-                                spheres=model.spheres, contacts=np.zeros(model.num_masses, dtype=np.uint8)),
+            colliders=Colliders(has_objects=model.planes.shape[0] + model.spheres.shape[0] + len(model.meshes) > 0,
+                                planes=model.planes, spheres=model.spheres,
+                                contacts=np.zeros(model.num_masses, dtype=np.uint8),
+                                meshes=mesh_args(model.meshes, model.num_masses)),
             stretch_limit=bool(stretch_limit), stretch=self.stretch,
             last_corrected=np.zeros(1, dtype=np.int64), counters=np.zeros(3, dtype=np.int64))
         self.counters = self.args.counters

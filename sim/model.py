@@ -6,6 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import grid
+from sim.mesh_grid import MeshCollider, build_mesh
 from sim.kernels.springs import DIRECTIONS
 from sim.modes import SelfCollision
 
@@ -38,6 +39,7 @@ class Model:
     # Colliders, in the order they act: planes first, then spheres (the reference reads scene keys sorted).
     spheres: np.ndarray  # (K, 5): origin xyz, radius, friction
     planes: np.ndarray  # (P, 7): point xyz, unit normal xyz, friction
+    meshes: tuple  # MeshCollider per scene `mesh` entry, after the spheres, in the scene's order
     thickness: float
     self_collision: SelfCollision
     hash_box: np.ndarray  # (3,) box size of the self-collision hash
@@ -86,9 +88,22 @@ def substep_damping(percent: float, scene_substeps: int, substeps: int) -> float
     return min(fraction * scene_substeps / substeps, 1.0)
 
 
-def build_model(scene: dict, substeps: int | None = None) -> Model:
+def prepare_meshes(scene: dict, meshes) -> tuple:
+    """MeshColliders for the scene's `mesh` entries from their world-space (vertices, triangles), in order;
+    MeshColliders already built pass through (a caller building many models builds the grids once)."""
+    entries = scene.get("mesh") or []
+    meshes = list(meshes or ())
+    if len(meshes) != len(entries):
+        raise ValueError(f"the scene has {len(entries)} meshes and {len(meshes)} were given "
+                         f"(read them with schemas.meshes.scene_meshes)")
+    return tuple(m if isinstance(m, MeshCollider) else build_mesh(m[0], m[1], float(e["friction"]))
+                 for m, e in zip(meshes, entries))
+
+
+def build_model(scene: dict, substeps: int | None = None, meshes=()) -> Model:
     """Build the static model of a validated, normalised scene dict (see schemas.scene). `substeps` overrides
-    the scene's simulation_steps (and must be given when that is "auto": see sim.stability)."""
+    the scene's simulation_steps (and must be given when that is "auto": see sim.stability). `meshes`: the
+    scene's mesh colliders as arrays or MeshColliders (prepare_meshes); sim reads no files."""
     cloth, settings = scene["cloth"], scene["simulation"]
     scene_substeps = settings["simulation_steps"]
     if scene_substeps == "auto":
@@ -138,7 +153,7 @@ def build_model(scene: dict, substeps: int | None = None) -> Model:
         direction_rest=_direction_rest(pairs, kinds, rest, nw, nh),
         direction_ks=kind_ks[direction_kinds],
         direction_active=kind_ks[direction_kinds] > 0,
-        spheres=spheres, planes=planes,
+        spheres=spheres, planes=planes, meshes=prepare_meshes(scene, meshes),
         thickness=float(cloth["thickness"]),
         self_collision=SelfCollision.from_scene(settings["self_collision"]),
         hash_box=np.array([box_w, box_h, max(box_w, box_h)]),

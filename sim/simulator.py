@@ -41,6 +41,8 @@ def escape_radius(model, sim_time: float) -> float:
         extent = max(extent, float(np.linalg.norm(s[:3] - model.rest_positions.mean(0))) + s[3])
     for p in model.planes:
         extent = max(extent, float(np.linalg.norm(p[:3] - model.rest_positions.mean(0))))
+    for mesh in model.meshes:
+        extent = max(extent, float(np.linalg.norm(mesh.vertices - model.rest_positions.mean(0), axis=1).max()))
     fall = 0.5 * float(np.linalg.norm(model.gravity)) * (sim_time + 1.0) ** 2
     return 10.0 * extent + 2.0 * fall
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim.kernels.implicit import hessian_product, spring_forces_and_blocks
-from sim.model import build_model
+from sim.model import build_model, prepare_meshes
 from sim.simulator import SimulationDiverged, Simulator
 
 EXPLICIT = {"verlet"}  # integrators bound by the critical step
@@ -75,19 +75,21 @@ class SubstepChoice:
     tried: list = field(default_factory=list)  # (substeps, estimated error or None if it diverged)
 
 
-def _final_positions(scene, substeps, integrator, frames, options) -> np.ndarray:
-    simulator = Simulator(build_model(scene, substeps), integrator, **options)
+def _final_positions(scene, substeps, integrator, frames, options, meshes=()) -> np.ndarray:
+    simulator = Simulator(build_model(scene, substeps, meshes), integrator, **options)
     for _ in simulator.frames(frames):
         pass
     return simulator.state.positions.copy()
 
 
 def choose_substeps(scene: dict, integrator: str, tolerance: float, horizon: float = 0.5,
-                    max_substeps: int = MAX_AUTO_SUBSTEPS, **options) -> SubstepChoice:
+                    max_substeps: int = MAX_AUTO_SUBSTEPS, meshes=(), **options) -> SubstepChoice:
     """Fewest substeps per frame that are stable for `integrator` and whose error after `horizon` seconds,
     estimated by comparing with twice the substeps (Richardson: e ~ |x_n - x_2n| 2^p / (2^p - 1)), stays under
-    `tolerance` x cloth width. Doubles from the stability bound; the trials are short runs of the scene."""
-    probe = build_model(scene, 1)
+    `tolerance` x cloth width. Doubles from the stability bound; the trials are short runs of the scene.
+    meshes: the scene's mesh colliders (sim.prepare_meshes), built once for every trial."""
+    meshes = prepare_meshes(scene, meshes)
+    probe = build_model(scene, 1, meshes)
     start = min_stable_substeps(probe, integrator)
     limit = critical_step(probe) if integrator in EXPLICIT else math.inf
     frames = max(2, int(round(horizon * probe.frames_per_sec)) + 1)
@@ -99,8 +101,8 @@ def choose_substeps(scene: dict, integrator: str, tolerance: float, horizon: flo
     while n <= max_substeps:
         try:
             if coarse is None:
-                coarse = _final_positions(scene, n, integrator, frames, options)
-            fine = _final_positions(scene, 2 * n, integrator, frames, options)
+                coarse = _final_positions(scene, n, integrator, frames, options, meshes)
+            fine = _final_positions(scene, 2 * n, integrator, frames, options, meshes)
         except SimulationDiverged:  # the prediction is at rest; a deformed cloth can be stiffer
             tried.append((n, None))
             coarse, n = None, 2 * n

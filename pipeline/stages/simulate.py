@@ -11,7 +11,8 @@ from typing import Callable
 
 from pipeline.errors import UserError
 from pipeline.version import clothsim_version
-from sim import SimulationDiverged, Simulator, build_model
+from schemas.meshes import scene_meshes
+from sim import SimulationDiverged, Simulator, build_model, prepare_meshes
 
 COMPLETE, INTERRUPTED, DIVERGED = "complete", "interrupted", "diverged"  # the log's clothsim.run status
 STRETCH_LIMIT = 1.1  # Provot's: springs are kept within 10 % of their rest length
@@ -46,7 +47,7 @@ def integrator_of(scene: dict, override: str | None = None) -> str:
     return override or scene["simulation"].get("integrator", "verlet")
 
 
-def resolve_substeps(scene: dict, source: str, integrator: str, frames: int) -> SubstepChoice | None:
+def resolve_substeps(scene: dict, source: str, integrator: str, frames: int, meshes=None) -> SubstepChoice | None:
     """simulation_steps "auto": the fewest substeps stable for the integrator and within simulation.tolerance,
     from short trial runs (sim.stability); None when the scene gives its own."""
     settings = scene["simulation"]
@@ -55,7 +56,8 @@ def resolve_substeps(scene: dict, source: str, integrator: str, frames: int) -> 
     from sim.stability import choose_substeps
     horizon = min(0.5, max(frames - 1, 1) / float(settings["frames_per_sec"]))
     try:
-        choice = choose_substeps(scene, integrator, float(settings["tolerance"]), horizon=horizon)
+        choice = choose_substeps(scene, integrator, float(settings["tolerance"]), horizon=horizon,
+                                 meshes=prepare_meshes(scene, scene_meshes(scene)) if meshes is None else meshes)
     except ValueError as exc:
         raise UserError(f"{source}: simulation.simulation_steps: auto: {exc}") from None
     return SubstepChoice(choice.substeps, choice.reason)
@@ -86,17 +88,18 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
     closed with the run's status; a diverged run keeps the frames before the first bad one. I/O errors
     propagate."""
     integrator = integrator_of(scene, integrator)
+    meshes = prepare_meshes(scene, scene_meshes(scene))  # the files read (and grids built) once
     if substeps is None and choice is None:
-        choice = resolve_substeps(scene, source, integrator, frames)
+        choice = resolve_substeps(scene, source, integrator, frames, meshes)
     if substeps is None and choice is not None:
         substeps = choice.substeps
-    model = build_model(scene, substeps)
+    model = build_model(scene, substeps, meshes)
     simulator = Simulator(model, integrator, **(solver_options or {}))
     warm_up_s = simulator.warm_up()
     if writer is not None:
         writer.write_header(scene, solver_settings(model, integrator, choice), source, versions(),
                             model.num_width_points, model.num_height_points, model.triangles, model.uvs,
-                            model.pinned_indices)
+                            model.pinned_indices, [(m.vertices, m.triangles, m.closed) for m in model.meshes])
     status, reason, written, diverged, log_s = COMPLETE, "", 0, None, 0.0
     try:
         for frame in simulator.frames(frames):

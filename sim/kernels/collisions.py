@@ -1,11 +1,14 @@
-"""Sphere and plane collisions of the reference, per mass and independent. One thread: a few flops per mass,
+"""Sphere and plane collisions of the reference, per mass and independent, then the meshes
+(sim.kernels.mesh_collisions). One thread: a few flops per mass,
 cheaper than a parallel launch at the reference sizes, and callable from a fused substep loop."""
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-SURFACE_OFFSET = 1e-4  # a plane pushes a crossing mass this far back to the side it came from
+from sim.kernels.mesh_collisions import MeshArgs, collide_meshes
+from sim.kernels.surface import SURFACE_OFFSET
+
 
 
 class Colliders(NamedTuple):
@@ -14,6 +17,7 @@ class Colliders(NamedTuple):
     planes: np.ndarray  # (P, 7): point xyz, unit normal xyz, friction
     spheres: np.ndarray  # (K, 5): origin xyz, radius, friction
     contacts: np.ndarray  # (N,) uint8 scratch: 1 where the last pass moved a mass
+    meshes: MeshArgs  # triangle meshes, after the planes and spheres (count 0: none)
 
 
 @njit(cache=True, fastmath=False)
@@ -65,6 +69,8 @@ def collide(x, x_last, pinned, colliders):
     """collide_objects over Colliders. Returns the number of masses moved."""
     contacts = colliders.contacts
     collide_objects(x, x_last, pinned, colliders.planes, colliders.spheres, contacts)
+    if colliders.meshes.count > 0:
+        collide_meshes(x, x_last, pinned, colliders.meshes, contacts)
     touched = 0
     for i in range(contacts.shape[0]):
         touched += contacts[i]

@@ -93,7 +93,8 @@ def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corre
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
-CALLEE_FILES = ("collisions.py", "constraint.py", "self_collision.py", "springs.py")
+CALLEE_FILES = ("collisions.py", "constraint.py", "mesh_collisions.py", "self_collision.py", "springs.py",
+                "surface.py")
 
 
 def _drop_stale_cache() -> None:

@@ -1,0 +1,232 @@
+"""The static structure of the mesh colliders, built once per scene: per-triangle planes, pseudo-normals and a
+uniform grid of triangles (sim.kernels.mesh_collisions reads it).
+
+The cell is twice the mesh's mean edge, grown where the grid would pass MAX_CELLS, so a cell holds a few
+triangles whatever the mesh's size and a mass's query costs the same at 1k or 300k triangles. Empty cells are
+sorted once into outside and (for a closed mesh) inside, by a flood fill from the grid's border and one
+winding number per enclosed region.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from sim.kernels.mesh_collisions import INSIDE, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
+
+MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
+CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
+
+
+@dataclass(frozen=True, eq=False)
+class MeshCollider:
+    """One mesh of the scene in world space, with its grid."""
+    vertices: np.ndarray  # (V, 3) float64
+    triangles: np.ndarray  # (T, 3) int64
+    friction: float
+    closed: bool  # every edge has two faces, wound alike: it has an inside
+    tri: np.ndarray  # (T, TRI_COLUMNS)
+    vertex_normals: np.ndarray  # (V, 3)
+    edge_normals: np.ndarray  # (T, 9)
+    lo: np.ndarray  # (3,)
+    cell: float
+    dims: np.ndarray  # (3,) int64
+    cell_start: np.ndarray  # (C + 1,)
+    cell_tris: np.ndarray  # (E,)
+    cell_state: np.ndarray  # (C,) int8
+
+    @property
+    def num_triangles(self) -> int:
+        return self.triangles.shape[0]
+
+
+def is_closed(triangles: np.ndarray) -> bool:
+    """Every directed edge once and its reverse once: a closed, consistently wound surface."""
+    directed = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    n = int(triangles.max()) + 1
+    keys = directed[:, 0] * n + directed[:, 1]
+    if np.unique(keys).size != keys.size:
+        return False
+    reverse = directed[:, 1] * n + directed[:, 0]
+    return bool(np.isin(reverse, keys, assume_unique=True).all())
+
+
+def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    a, b, c = (vertices[triangles[:, k]] for k in range(3))
+    e1, e2 = b - a, c - a
+    normal = np.cross(e1, e2)
+    length = np.linalg.norm(normal, axis=1)
+    ok = length > 0.0  # a degenerate triangle keeps a zero normal: no path crosses it
+    normal[ok] /= length[ok, None]
+    d00, d01, d11 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    den = d00 * d11 - d01 * d01
+    inv = np.where(ok & (den > 0), 1.0 / np.where(den > 0, den, 1.0), 0.0)
+    return np.ascontiguousarray(np.column_stack([a, normal, e1, e2, d00, d01, d11, inv]))
+
+
+def pseudo_normals(vertices, triangles, normals):
+    """Angle-weighted vertex normals and per-triangle edge normals (the sum of the two faces')."""
+    vertex = np.zeros_like(vertices)
+    for k in range(3):
+        p, q, r = (vertices[triangles[:, (k + j) % 3]] for j in range(3))
+        u, v = q - p, r - p
+        cos = (u * v).sum(1) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1), 1e-300)
+        np.add.at(vertex, triangles[:, k], normals * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
+    n = vertices.shape[0]
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
+    _, inverse = np.unique(key, return_inverse=True)
+    sums = np.zeros((inverse.max() + 1, 3))
+    np.add.at(sums, inverse, np.tile(normals, (3, 1)))
+    per_edge = sums[inverse].reshape(3, -1, 3).transpose(1, 0, 2).reshape(-1, 9)
+    return vertex, np.ascontiguousarray(per_edge)
+
+
+@njit(cache=True)
+def _bin(tri_lo, tri_hi, lo, h, dims):
+    """Triangles into the cells their boxes overlap: (cell_start, cell_tris)."""
+    nx, ny = dims[0], dims[1]
+    cells = dims[0] * dims[1] * dims[2]
+    counts = np.zeros(cells + 1, dtype=np.int64)
+    ranges = np.empty((tri_lo.shape[0], 6), dtype=np.int64)
+    for t in range(tri_lo.shape[0]):
+        for c in range(3):
+            ranges[t, 2 * c] = min(max(int(np.floor((tri_lo[t, c] - lo[c]) / h)), 0), dims[c] - 1)
+            ranges[t, 2 * c + 1] = min(max(int(np.floor((tri_hi[t, c] - lo[c]) / h)), 0), dims[c] - 1)
+        for k in range(ranges[t, 4], ranges[t, 5] + 1):
+            for j in range(ranges[t, 2], ranges[t, 3] + 1):
+                for i in range(ranges[t, 0], ranges[t, 1] + 1):
+                    counts[i + nx * (j + ny * k) + 1] += 1
+    start = np.cumsum(counts)
+    fill = start[:-1].copy()
+    out = np.empty(start[-1], dtype=np.int64)
+    for t in range(tri_lo.shape[0]):
+        for k in range(ranges[t, 4], ranges[t, 5] + 1):
+            for j in range(ranges[t, 2], ranges[t, 3] + 1):
+                for i in range(ranges[t, 0], ranges[t, 1] + 1):
+                    c = i + nx * (j + ny * k)
+                    out[fill[c]] = t
+                    fill[c] += 1
+    return start, out
+
+
+@njit(cache=True)
+def _regions(occupied, dims):
+    """Label 6-connected regions of empty cells; region 0 touches the border (outside). -1: occupied."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    label = np.full(occupied.size, -1, dtype=np.int64)
+    queue = np.empty(occupied.size, dtype=np.int64)
+    regions = 0
+    for seed in range(occupied.size):
+        if occupied[seed] or label[seed] >= 0:
+            continue
+        i, j, k = seed % nx, (seed // nx) % ny, seed // (nx * ny)
+        border = i == 0 or j == 0 or k == 0 or i == nx - 1 or j == ny - 1 or k == nz - 1
+        region = 0 if border else regions + 1
+        if not border:
+            regions += 1
+        label[seed] = region
+        head, tail = 0, 1
+        queue[0] = seed
+        while head < tail:
+            c = queue[head]
+            head += 1
+            i, j, k = c % nx, (c // nx) % ny, c // (nx * ny)
+            for d in range(6):
+                a, b, e = i, j, k
+                if d == 0: a -= 1
+                elif d == 1: a += 1
+                elif d == 2: b -= 1
+                elif d == 3: b += 1
+                elif d == 4: e -= 1
+                else: e += 1
+                if a < 0 or b < 0 or e < 0 or a >= nx or b >= ny or e >= nz:
+                    continue
+                n = a + nx * (b + ny * e)
+                if occupied[n] or label[n] >= 0:
+                    continue
+                label[n] = region
+                queue[tail] = n
+                tail += 1
+    return label
+
+
+def winding_number(vertices, triangles, point) -> float:
+    """Generalised winding number of a point (van Oosterom and Strackee's solid angles / 4 pi)."""
+    a, b, c = (vertices[triangles[:, k]] - point for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = la * lb * lc + (a * b).sum(1) * lc + (b * c).sum(1) * la + (c * a).sum(1) * lb
+    return float(np.arctan2(det, den).sum() / (2.0 * np.pi))
+
+
+def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    triangles = np.ascontiguousarray(triangles, dtype=np.int64)
+    closed = is_closed(triangles)
+    tri = triangle_table(vertices, triangles)
+    normals = tri[:, 3:6]
+    if closed:  # wound inwards: turn the normals so that they point out (crossings do not care)
+        signed_volume = np.einsum("ij,ij->i", vertices[triangles[:, 0]],
+                                  np.cross(vertices[triangles[:, 1]], vertices[triangles[:, 2]])).sum()
+        if signed_volume < 0:
+            normals *= -1.0
+    vertex_normals, edge_normals = (pseudo_normals(vertices, triangles, normals) if closed else
+                                    (np.zeros_like(vertices), np.zeros((triangles.shape[0], 9))))
+    corners = vertices[triangles]
+    tri_lo, tri_hi = corners.min(1), corners.max(1)
+    edges = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
+    extent = vertices.max(0) - vertices.min(0)
+    size = max(float(extent.max()), 1e-9)
+    cell = max(CELL_EDGES * float(edges.mean()), size * 1e-6)
+    while np.prod(np.floor(extent / cell) + 3) > MAX_CELLS:
+        cell *= 1.25
+    lo = vertices.min(0) - cell  # one empty layer all round: the flood fill's outside
+    dims = (np.floor(extent / cell).astype(np.int64) + 3)
+    margin = 1e-6 * cell  # a path through an edge within BARY_EPS still finds the triangle's cell
+    cell_start, cell_tris = _bin(tri_lo - margin, tri_hi + margin, lo, cell, dims)
+    occupied = np.diff(cell_start) > 0
+    state = np.where(occupied, OCCUPIED, OUTSIDE).astype(np.int8)
+    if closed:
+        label = _regions(occupied, dims)
+        for region in range(1, int(label.max()) + 1):
+            cells = np.flatnonzero(label == region)
+            i, j, k = cells[0] % dims[0], (cells[0] // dims[0]) % dims[1], cells[0] // (dims[0] * dims[1])
+            centre = lo + (np.array([i, j, k]) + 0.5) * cell
+            if abs(winding_number(vertices, triangles, centre)) > 0.5:
+                state[cells] = INSIDE
+    return MeshCollider(vertices, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
+                        lo, cell, dims, cell_start, cell_tris, state)
+
+
+def mesh_args(meshes, num_masses: int) -> MeshArgs:
+    """The kernel's arguments for these MeshColliders (none: an empty set of the same types)."""
+    tri_offset = np.cumsum([0] + [m.num_triangles for m in meshes])
+    vertex_offset = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
+    cell_offset = np.cumsum([0] + [m.cell_state.size for m in meshes])
+    entry_offset = np.cumsum([0] + [m.cell_tris.size for m in meshes])
+
+    def cat(arrays, shape, dtype):
+        return np.ascontiguousarray(np.concatenate(arrays) if arrays else np.zeros(shape, dtype), dtype=dtype)
+
+    starts = [m.cell_start[:-1] + entry_offset[k] for k, m in enumerate(meshes)] + [entry_offset[-1:]]
+    return MeshArgs(
+        count=len(meshes),
+        tri=cat([m.tri for m in meshes], (0, TRI_COLUMNS), np.float64),
+        tri_vertices=cat([m.triangles + vertex_offset[k] for k, m in enumerate(meshes)], (0, 3), np.int64),
+        vertex_normals=cat([m.vertex_normals for m in meshes], (0, 3), np.float64),
+        edge_normals=cat([m.edge_normals for m in meshes], (0, 9), np.float64),
+        lo=cat([m.lo[None] for m in meshes], (0, 3), np.float64),
+        cell=np.array([m.cell for m in meshes], dtype=np.float64),
+        dims=cat([m.dims[None] for m in meshes], (0, 3), np.int64),
+        cell_offset=np.ascontiguousarray(cell_offset[:-1], dtype=np.int64),
+        cell_start=np.ascontiguousarray(np.concatenate(starts), dtype=np.int64),
+        cell_tris=cat([m.cell_tris + tri_offset[k] for k, m in enumerate(meshes)], (0,), np.int64),
+        cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
+        bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),
+                   np.float64),
+        friction=np.array([m.friction for m in meshes], dtype=np.float64),
+        closed=np.array([m.closed for m in meshes], dtype=np.bool_),
+        after=np.zeros((num_masses if meshes else 1, 3)),
+        first=np.ones(1, dtype=np.bool_))
