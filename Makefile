@@ -12,7 +12,7 @@ SHADER ?= phong
 FRAMES ?=
 SIZE ?= 800x600
 OUT ?= out
-SCENES := pinned2 pinned4 sphere plane selfCollision
+SCENES := pinned2 pinned4 sphere plane selfCollision table
 DEMO_SECONDS ?= 3
 
 FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
@@ -70,7 +70,7 @@ foxglove-proto: $(STAMP)
 	$(PY) -m tests.make_foxglove_desc
 
 # --- the pipeline ---------------------------------------------------------------------------------------
-$(OUT)/logs/%.mcap: scenes/%.json $(STAMP)
+$(OUT)/logs/%.mcap: scenes/%.json $$(wildcard scenes/models/*.obj) $(STAMP)
 	$(CLOTHSIM) simulate scenes/$*.json $(FRAMES_ARG) --out $@ --force
 
 $(OUT)/rrd/%.rrd: $(OUT)/logs/%.mcap
@@ -82,10 +82,12 @@ SHADER_pinned4 := normal
 SHADER_sphere := mirror
 SHADER_plane := texture
 SHADER_selfCollision := phong
+SHADER_table := texture
 # and a camera that shows it: cloths that end up lying down are seen from 40 degrees above
 CAMERA_plane := --camera-phi 50
 CAMERA_selfCollision := --camera-phi 50
 CAMERA_sphere := --camera-phi 70
+CAMERA_table := --camera-phi 60
 CAMERA ?=
 RENDER_FRAMES ?=
 VIDEO_FRAMES := ::3

@@ -1,4 +1,4 @@
-"""Meshes the renderer draws besides the cloth triangles: the sphere, the plane quad, the spring lines, and the
+"""Meshes the renderer draws besides the cloth triangles: the sphere, the plane quad, collider meshes, the spring lines, and the
 cloth's per-vertex tangents. Every mesh has positions, normals, uvs and tangents (xyz + handedness in w)."""
 from __future__ import annotations
 
@@ -102,3 +102,12 @@ def cloth_tangents(positions, normals, num_width_points: int, num_height_points:
     d_du = np.gradient(grid, axis=1).reshape(-1, 3) if num_width_points > 1 else np.tile([1, 0, 0], (grid.size // 3, 1))
     d_dv = np.gradient(grid, axis=0).reshape(-1, 3) if num_height_points > 1 else np.tile([0, 0, 1], (grid.size // 3, 1))
     return np.c_[d_du, _handedness(np.asarray(normals, dtype=np.float32), d_du, d_dv)].astype(np.float32)
+
+
+def triangle_mesh(vertices, triangles, normals) -> Mesh:
+    """A collider's triangles as given (no uvs or tangents: the colliders' material needs none)."""
+    vertices = np.asarray(vertices, dtype=np.float32).reshape(-1, 3)
+    n = vertices.shape[0]
+    return Mesh(vertices, np.asarray(normals, dtype=np.float32).reshape(n, 3), np.zeros((n, 2), np.float32),
+                np.zeros((n, 4), np.float32), np.asarray(triangles, dtype=np.uint32).reshape(-1, 3),
+                np.zeros((0, 2), np.uint32))

@@ -1,5 +1,5 @@
-"""One offscreen OpenGL renderer for many frames: the cloth (re-uploaded per frame), the scene's spheres and
-planes, eight shader programs compiled on first use, and an MSAA framebuffer resolved into a plain one."""
+"""One offscreen OpenGL renderer for many frames: the cloth (re-uploaded per frame), the colliders (spheres, planes,
+meshes), eight cloth shaders and the colliders' own, compiled on first use, and an MSAA framebuffer resolved."""
 from __future__ import annotations
 
 import os
@@ -29,6 +29,7 @@ PROGRAMS = {
     "mirror": ("default.vert", "mirror.frag"),
 }
 SHADERS = tuple(PROGRAMS)
+COLLIDER_PROGRAM = ("default.vert", "collider.frag")  # every collider, whichever shader draws the cloth
 PHONG_PARTS = ("all", "ambient", "diffuse", "specular")
 TEXTURE_UNITS = {"u_texture_1": 1, "u_texture_2": 2, "u_texture_cubemap": 3}
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
@@ -40,8 +41,9 @@ class ShadingSettings:
     light_pos: tuple = (0.5, 2.0, 2.0)
     light_intensity: tuple = (3.0, 3.0, 3.0)
     ambient_intensity: tuple = (1.0, 1.0, 1.0)
-    color: tuple = (1.0, 1.0, 1.0, 1.0)  # the cloth's and the spheres' surface colour
-    plane_color: tuple = (0.7, 0.7, 0.7, 1.0)
+    color: tuple = (1.0, 1.0, 1.0, 1.0)  # the cloth's surface colour
+    plane_color: tuple = (0.62, 0.62, 0.6, 1.0)  # the colliders' clay: planes
+    collider_color: tuple = (0.55, 0.53, 0.5, 1.0)  # spheres and meshes
     ka: float = 0.1
     kd: float = 1.0
     ks: float = 0.6
@@ -54,7 +56,6 @@ class ShadingSettings:
     spring_colors: dict = field(default_factory=lambda: {"structural": (0.95, 0.95, 0.95, 1.0),
                                                          "shearing": (0.30, 0.70, 1.00, 1.0),
                                                          "bending": (1.00, 0.45, 0.25, 1.0)})
-    object_line_color: tuple = (0.55, 0.55, 0.55, 1.0)  # spheres and planes in the wireframe view
     background: tuple = (0.25, 0.25, 0.25)
     uniforms: dict = field(default_factory=dict)
 
@@ -154,7 +155,7 @@ class Renderer:
         self._programs = {}
         self._cloth = None
         self._cloth_grid = None
-        self._spheres, self._planes = [], []
+        self._spheres, self._planes, self._meshes = [], [], []
         self._sphere_mesh = None
         self._textures = {}
         self.set_textures()
@@ -174,10 +175,12 @@ class Renderer:
             self._cloth.add_lines(kind, geometry.spring_lines(num_width_points, num_height_points, kind))
         self._cloth_grid = (num_width_points, num_height_points)
 
-    def set_objects(self, spheres=(), planes=(), sphere_lat: int = 40, sphere_lon: int = 40) -> None:
-        """spheres: (origin, radius) pairs; planes: (point, normal) pairs."""
-        for drawable, _ in self._planes:
+    def set_objects(self, spheres=(), planes=(), sphere_lat: int = 40, sphere_lon: int = 40, meshes=()) -> None:
+        """spheres: (origin, radius) pairs; planes: (point, normal) pairs; meshes: (vertices (V, 3),
+        triangles (T, 3), vertex normals (V, 3)) triples, in world space."""
+        for drawable, _ in self._planes + self._meshes:
             drawable.release()
+        self._meshes = [(_Drawable(self.ctx, geometry.triangle_mesh(v, t, n)), _model_matrix()) for v, t, n in meshes]
         if self._sphere_mesh is not None:
             self._sphere_mesh.release()
         self._sphere_mesh = _Drawable(self.ctx, geometry.sphere_mesh(sphere_lat, sphere_lon)) if spheres else None
@@ -225,10 +228,10 @@ class Renderer:
 
     # --- drawing ---------------------------------------------------------------------------------------
     def program(self, shader: str) -> moderngl.Program:
-        if shader not in PROGRAMS:
+        if shader not in PROGRAMS and shader != "collider":
             raise ValueError(f"unknown shader {shader!r}: one of {', '.join(SHADERS)}")
         if shader not in self._programs:
-            vert, frag = PROGRAMS[shader]
+            vert, frag = PROGRAMS.get(shader, COLLIDER_PROGRAM)
             self._programs[shader] = self.ctx.program(vertex_shader=load_shader_source(vert),
                                                       fragment_shader=load_shader_source(frag))
         return self._programs[shader]
@@ -268,25 +271,33 @@ class Renderer:
             for kind in settings.springs:
                 self._set(program, "u_color", settings.spring_colors[kind])
                 self._cloth.draw(program, kind, moderngl.LINES)
-            self._set(program, "u_color", settings.object_line_color)
-            mode, indices = moderngl.LINES, "lines"
         else:
             self._set(program, "u_model", _matrix(identity))
             self._set(program, "u_color", settings.color)
             self._cloth.draw(program, "triangles", moderngl.TRIANGLES)
-            mode, indices = moderngl.TRIANGLES, "triangles"
-        for model in self._spheres:
-            self._set(program, "u_model", _matrix(model))
-            self._sphere_mesh.draw(program, indices, mode)
-        if shader != "wireframe":
-            self._set(program, "u_color", settings.plane_color)
-        for drawable, model in self._planes:
-            self._set(program, "u_model", _matrix(model))
-            drawable.draw(program, indices, mode)
+        self._draw_colliders(camera, settings)
         if self.msaa:
             ctx.copy_framebuffer(self._resolved, self._target)
         data = self._resolved.read(components=3, alignment=1)
         return np.frombuffer(data, dtype=np.uint8).reshape(self.height, self.width, 3)[::-1].copy()
+
+    def _draw_colliders(self, camera: Camera, settings: ShadingSettings) -> None:
+        """Spheres, planes and meshes in the colliders' own material (COLLIDER_PROGRAM), whatever the cloth's."""
+        if not (self._spheres or self._planes or self._meshes):
+            return
+        program = self.program("collider")
+        self._set_uniforms(program, "collider", camera, settings)
+        self._set(program, "u_color", settings.collider_color)
+        for model in self._spheres:
+            self._set(program, "u_model", _matrix(model))
+            self._sphere_mesh.draw(program, "triangles", moderngl.TRIANGLES)
+        for drawable, model in self._meshes:
+            self._set(program, "u_model", _matrix(model))
+            drawable.draw(program, "triangles", moderngl.TRIANGLES)
+        self._set(program, "u_color", settings.plane_color)
+        for drawable, model in self._planes:
+            self._set(program, "u_model", _matrix(model))
+            drawable.draw(program, "triangles", moderngl.TRIANGLES)
 
     def _set_uniforms(self, program, shader, camera: Camera, settings: ShadingSettings) -> None:
         ka, kd, ks = settings.lighting_coefficients()
@@ -331,7 +342,7 @@ class Renderer:
                                "make a new Renderer here (no fork or thread hand-over after a context exists)")
 
     def release(self) -> None:
-        for drawable in [self._cloth, self._sphere_mesh] + [d for d, _ in self._planes]:
+        for drawable in [self._cloth, self._sphere_mesh] + [d for d, _ in self._planes + self._meshes]:
             if drawable is not None:
                 drawable.release()
         for obj in list(self._programs.values()) + list(self._textures.values()):

@@ -34,8 +34,10 @@ Scene = message_class("Scene")
 ClothTopology = message_class("ClothTopology")
 ClothFrame = message_class("ClothFrame")
 SolverStats = message_class("SolverStats")
+Colliders = message_class("Colliders")
 
-ARRAY_FIELDS = {"ClothTopology": ("triangles", "uvs", "pinned"), "ClothFrame": ("positions", "normals")}
+ARRAY_FIELDS = {"ClothTopology": ("triangles", "uvs", "pinned"), "ClothFrame": ("positions", "normals"),
+                "Collider": ("vertices", "triangles")}
 
 
 def _wire_pool() -> descriptor_pool.DescriptorPool:
@@ -59,4 +61,4 @@ def wire_class(name: str):
     return message_factory.GetMessageClass(_wire.FindMessageTypeByName(f"{PACKAGE}.{name}"))
 
 
-WIRE = {name: wire_class(name) for name in ("Scene", "ClothTopology", "ClothFrame", "SolverStats")}
+WIRE = {name: wire_class(name) for name in ("Scene", "ClothTopology", "ClothFrame", "SolverStats", "Colliders")}

@@ -30,7 +30,10 @@ def run(args) -> int:
     reason = d["run"].get("reason")
     print(f"{d['path']}  ({d['size_bytes'] / 1e6:.2f} MB, log schema v{d['schema_version']}, {d['state']})")
     print(f"  scene     {d['source']}: {d['grid'][0]}x{d['grid'][1]} cloth, {d['spheres']} sphere(s), "
-          f"{d['planes']} plane(s)")
+          f"{d['planes']} plane(s), {len(d['meshes'])} mesh(es)")
+    for mesh in d["meshes"]:
+        print(f"  {mesh['name']:<9} {mesh['file']}: {mesh['triangles']} triangles, {mesh['vertices']} vertices, "
+              f"{'closed' if mesh['closed'] else 'open'}, friction {mesh['friction']:g}")
     print(f"  solver    {solver.get('integrator')}, {solver.get('substeps')} substeps/frame, dt {solver.get('dt', 0):.3g} s, "
           f"self-collision {solver.get('self_collision')}, springs {', '.join(solver.get('enabled_springs', []))}")
     print(f"  frames    {d['frames']} at {d['frames_per_sec']:g} fps, t = 0 .. {d['time_span'][1]:.3f} s")

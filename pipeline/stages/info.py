@@ -9,6 +9,8 @@ def describe(log) -> dict:
         "source": log.source, "versions": log.versions,
         "grid": [cloth["num_width_points"], cloth["num_height_points"]],
         "spheres": len(log.scene.get("sphere", [])), "planes": len(log.scene.get("plane", [])),
+        "meshes": [{"name": c.name, "file": c.file, "triangles": c.num_triangles, "vertices": int(c.vertices.shape[0]),
+                    "closed": c.closed, "friction": c.friction} for c in log.colliders if c.kind == "mesh"],
         "solver": log.solver, "frames": log.frame_count, "frames_per_sec": log.frames_per_sec,
         "time_span": [0.0, log.duration],
         "state": ("finalised" if log.finalised else "recovered") + (", damaged" if any(

@@ -14,6 +14,7 @@ import numpy as np
 
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
+from pipeline.stages.collider_meshes import drawn_meshes
 from pipeline.stages.logs import malformed
 from pipeline.stages.render_settings import RenderOutputs, RenderSettings, check_uniforms
 from render.camera import fit_to_bounds, reference_camera
@@ -88,6 +89,8 @@ def _bounds(log, frames: range, first) -> tuple:
     for sphere in log.scene.get("sphere", []):
         origin, radius = np.asarray(sphere["origin"], dtype=np.float64), float(sphere["radius"])
         lower, upper = np.minimum(lower, origin - radius), np.maximum(upper, origin + radius)
+    for mesh in (c for c in log.colliders if c.kind == "mesh"):
+        lower, upper = np.minimum(lower, mesh.vertices.min(axis=0)), np.maximum(upper, mesh.vertices.max(axis=0))
     return lower, upper
 
 
@@ -115,7 +118,8 @@ def _renderer(log, settings: RenderSettings) -> Renderer:
                            log.topology.triangles, log.topology.uvs)
         renderer.set_objects([(s["origin"], s["radius"]) for s in log.scene.get("sphere", [])],
                              [(p["point"], p["normal"]) for p in log.scene.get("plane", [])],
-                             sphere_lat=settings.sphere_lat, sphere_lon=settings.sphere_lon)
+                             sphere_lat=settings.sphere_lat, sphere_lon=settings.sphere_lon,
+                             meshes=[(v, t, n) for _, v, t, n in drawn_meshes(log)])
     except ValueError as exc:
         renderer.release()
         raise UserError(f"--sphere-lat/--sphere-lon: {exc}") from None

@@ -30,7 +30,7 @@ def sample(frames, count: int = BOUNDS_SAMPLE) -> list:
 
 
 def view_bounds(log, frames) -> tuple | None:
-    """(lower, upper) of the cloth over a sample of `frames` and of the scene's spheres and, for each plane, the
+    """(lower, upper) of the cloth over a sample of `frames` and of the scene's spheres and meshes and, for each plane, the
     point of it under the cloth; None when no sampled frame reads (the replay then says why)."""
     lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
     for index in sample(frames):
@@ -44,6 +44,9 @@ def view_bounds(log, frames) -> tuple | None:
     for sphere in log.scene.get("sphere") or []:
         origin, radius = np.asarray(sphere["origin"], dtype=np.float64), float(sphere["radius"])
         lower, upper = np.minimum(lower, origin - radius), np.maximum(upper, origin + radius)
+    for collider in log.colliders:
+        if collider.kind == "mesh":
+            lower, upper = np.minimum(lower, collider.vertices.min(0)), np.maximum(upper, collider.vertices.max(0))
     centre = (lower + upper) / 2
     for plane in log.scene.get("plane") or []:
         n = np.asarray(plane["normal"], dtype=np.float64)

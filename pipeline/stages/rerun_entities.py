@@ -7,11 +7,14 @@ import json
 import numpy as np
 import rerun as rr
 
+from pipeline.stages.collider_meshes import drawn_meshes
+
 WORLD = "/world"
 CLOTH = "/world/cloth"
 PINNED = "/world/pinned"
 SPHERES = "/world/spheres"
 PLANES = "/world/planes"
+MESHES = "/world/meshes"  # one entity per mesh collider: /world/meshes/mesh_0, ...
 SCENE_DOCUMENT = "/scene"
 FRAME_TIMELINE, TIME_TIMELINE = "frame", "sim_time"
 
@@ -55,9 +58,17 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
         vertices, normals, triangles = plane_quads(planes, cloth_center, collider_inset(log))
         rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
                                   albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+    for name, vertices, triangles, normals in drawn_meshes(log):
+        rec.log(mesh_entity(name), rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals,
+                                             triangle_indices=triangles, albedo_factor=COLLIDER_COLOR), static=True)
     for field, path in STAT_SERIES.items():
         rec.log(path, rr.SeriesLines(names=field.replace("_", " ")), static=True)
     rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def mesh_entity(name: str) -> str:
+    """mesh[0] -> /world/meshes/mesh_0"""
+    return f"{MESHES}/{name.replace('[', '_').rstrip(']')}"
 
 
 def collider_inset(log) -> float:
@@ -100,6 +111,7 @@ def scene_markdown(log) -> str:
     cloth, solver = log.scene["cloth"], log.solver
     colliders = [f"{len(log.scene.get(k) or [])} {k}{'s' if len(log.scene.get(k) or []) != 1 else ''}"
                  for k in ("sphere", "plane")]
+    colliders += [f"{c.name} `{c.file}` ({c.num_triangles} triangles)" for c in log.colliders if c.kind == "mesh"]
     lines = [f"# {log.path.name}", "",
              f"- source: `{log.source}`",
              f"- cloth: {log.topology.num_width_points} x {log.topology.num_height_points} masses, "

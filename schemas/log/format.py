@@ -7,12 +7,17 @@ import numpy as np
 
 from schemas import messages
 
-SCHEMA_VERSION = 2  # 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields
-READABLE_VERSIONS = (1, 2)
-TOPIC_SCENE, TOPIC_TOPOLOGY = "/scene", "/cloth/topology"
+# 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields
+# 3: /colliders, every collider once (mesh colliders' world-space vertices and triangles); older logs' colliders
+#    are read from their scene
+SCHEMA_VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)
+COLLIDERS_SINCE = 3
+TOPIC_SCENE, TOPIC_TOPOLOGY, TOPIC_COLLIDERS = "/scene", "/cloth/topology", "/colliders"
 TOPIC_FRAME, TOPIC_STATS = "/cloth/frame", "/solver/stats"
 TOPICS = {TOPIC_SCENE: messages.Scene, TOPIC_TOPOLOGY: messages.ClothTopology,
-          TOPIC_FRAME: messages.ClothFrame, TOPIC_STATS: messages.SolverStats}
+          TOPIC_COLLIDERS: messages.Colliders, TOPIC_FRAME: messages.ClothFrame,
+          TOPIC_STATS: messages.SolverStats}
 WIRE_TOPICS = {topic: messages.WIRE[cls.DESCRIPTOR.name] for topic, cls in TOPICS.items()}  # what we parse
 RUN_METADATA = "clothsim.run"
 MAGIC = b"\x89MCAP0\r\n"

@@ -1,6 +1,6 @@
 """LogReader: what a log holds, read through the chunk index. open_log() builds one, recovering a log
 without a summary by scanning its complete chunks (recovery.py). It reads logs of schema versions 1 and 2 (the
-same bytes), and checks what it reads (checks.py): the topology on open, each frame as it is read."""
+same bytes) and 3 (/colliders), and checks what it reads (checks.py): the topology on open, each frame as it is read."""
 from __future__ import annotations
 
 import json
@@ -13,11 +13,11 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 
-from schemas.log import checks
+from schemas.log import checks, colliders
 from schemas.log.chunks import ChunkRef, chunk_records, chunk_records_or_skip, skip_corrupt
-from schemas.log.format import (MAGIC, READABLE_VERSIONS, RUN_METADATA, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, WIRE_TOPICS, LogContentError, LogError,
-                                frame_time_ns)
+from schemas.log.format import (COLLIDERS_SINCE, MAGIC, READABLE_VERSIONS, RUN_METADATA, STATS_FIELDS,
+                                TOPIC_COLLIDERS, TOPIC_FRAME, TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, WIRE_TOPICS,
+                                LogContentError, LogError, frame_time_ns)
 from schemas.log.recovery import frames_in_order, scan_chunks
 
 
@@ -59,6 +59,7 @@ class LogReader:
     run: dict  # the clothsim.run metadata: status, frames, reason, warm_up_s where written ({} if missing)
     warnings: list = field(default_factory=list)
     size_bytes: int = 0
+    colliders: list = field(default_factory=list)  # schemas.log.colliders.Collider, in the solver's order
     _chunks: list = field(default_factory=list, repr=False)
     _channels: dict = field(default_factory=dict, repr=False)  # channel id -> topic
     _cache: tuple = field(default=(None, None), repr=False)
@@ -203,10 +204,15 @@ def open_log(path) -> LogReader:
 def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
     """Decode the header messages from the first chunks. With the summary's message counts the frames are
     known from the index; without them (recovery) every chunk is read once to list the frames it holds."""
-    scene_msg = topo_msg = None
+    scene_msg = topo_msg = colliders_data = None
+
+    def header_read():
+        return scene_msg is not None and topo_msg is not None and (
+            colliders_data is not None or scene_msg.schema_version < COLLIDERS_SINCE)
+
     frame_times = {}
     for ref in log._chunks:
-        if frame_counts is not None and scene_msg is not None and topo_msg is not None:
+        if frame_counts is not None and header_read():
             break
         for record in chunk_records_or_skip(log.path, ref, log.warnings):
             if isinstance(record, Channel):
@@ -218,6 +224,8 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
                         scene_msg = WIRE_TOPICS[TOPIC_SCENE].FromString(record.data)
                     elif topic == TOPIC_TOPOLOGY and topo_msg is None:
                         topo_msg = WIRE_TOPICS[TOPIC_TOPOLOGY].FromString(record.data)
+                    elif topic == TOPIC_COLLIDERS and colliders_data is None:
+                        colliders_data = record.data
                     elif topic == TOPIC_FRAME and frame_counts is None:
                         frame = WIRE_TOPICS[TOPIC_FRAME].FromString(record.data).frame
                         frame_times.setdefault(frame, record.log_time)
@@ -240,6 +248,17 @@ def _read_contents(log: LogReader, frame_counts: dict | None) -> None:
         raise LogError(f"{log.path}: {TOPIC_SCENE}: scene_json is not a clothsim scene (no cloth)")
     log.topology = Topology(int(topo_msg.num_width_points), int(topo_msg.num_height_points),
                             *checks.topology_arrays(log.path, topo_msg, log.scene["cloth"]))
+    if colliders_data is not None:
+        try:
+            log.colliders = colliders.decode(log.path, colliders_data)
+        except LogContentError:
+            raise
+        except Exception:
+            raise LogError(f"{log.path}: {TOPIC_COLLIDERS} message does not decode as clothsim's schema") from None
+    elif log.schema_version >= COLLIDERS_SINCE:
+        raise LogError(f"{log.path}: no readable {TOPIC_COLLIDERS} (schema version {log.schema_version} writes one)")
+    else:
+        log.colliders = colliders.from_scene(log.scene)
     if frame_counts is not None:
         frame_id = next((cid for cid, topic in log._channels.items() if topic == TOPIC_FRAME), None)
         count = frame_counts.get(frame_id, 0)

@@ -10,10 +10,11 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
 from schemas import messages
+from schemas.log import colliders
 from schemas.log.batch import MAX_BYTES, FrameBatch
-from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS, f32_bytes, frame_time_ns,
-                                u32_bytes)
+from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_COLLIDERS, TOPIC_FRAME,
+                                TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS, f32_bytes,
+                                frame_time_ns, u32_bytes)
 
 # The mcap writer's default (ALL) adds an attachment index group even with no attachment, which checkers such
 # as `pymcap-cli doctor` reject as a summary offset pointing at a missing group: name what a log holds.
@@ -64,7 +65,8 @@ class LogWriter:
         self._sequence[topic] += 1
 
     def write_header(self, scene: dict, solver: dict, source: str, versions: dict,
-                     num_width_points: int, num_height_points: int, triangles, uvs, pinned) -> None:
+                     num_width_points: int, num_height_points: int, triangles, uvs, pinned, meshes=()) -> None:
+        """meshes: (world-space vertices, triangles, closed) of each of the scene's `mesh` entries, in order."""
         self.frames_per_sec = float(scene["simulation"]["frames_per_sec"])
         self._add(TOPIC_SCENE, WIRE_TOPICS[TOPIC_SCENE](
             scene_json=json.dumps(scene, sort_keys=True), solver_json=json.dumps(solver, sort_keys=True),
@@ -75,6 +77,7 @@ class LogWriter:
             num_width_points=num_width_points, num_height_points=num_height_points,
             triangles=u32_bytes(triangles), uvs=f32_bytes(uvs, 2), pinned=u32_bytes(pinned),
             num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
+        self._add_data(TOPIC_COLLIDERS, colliders.encode(colliders.from_scene(scene, meshes)), 0)
         self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
 
     def write_frame(self, frame: int, sim_time: float, positions, normals, stats: dict) -> None:

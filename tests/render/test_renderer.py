@@ -239,8 +239,18 @@ def test_the_sphere_is_drawn_where_the_scene_puts_it(ctx):
     renderer = make_renderer(ctx, cloth, spheres=[((0.5, 0.2, 0.5), 0.2)])
     camera = reference_camera(cloth[0], 1.0)
     image = renderer.draw("normal", camera)
-    x, y = camera.project([[0.5, 0.2, 0.5 + 0.2 * 0.92]], 160, 120)[0].astype(int)
-    assert np.abs(image[y, x].astype(int) - [128, 128, 255]).max() <= 4  # the sphere's front faces +z
+    front = np.array([0.5, 0.2, 0.5 + 0.2 * 0.92])
+    x, y = camera.project([front], 160, 120)[0].astype(int)
+    # the colliders' clay (collider.frag) whatever the cloth's shader: the front faces +z
+    shading = settings()
+    to_light = np.asarray(shading.light_pos) - front
+    r2 = to_light @ to_light
+    light = 0.3 * np.asarray(shading.ambient_intensity) + 0.9 * np.asarray(shading.light_intensity) / r2 * \
+        abs(to_light[2]) / np.sqrt(r2)
+    expected = np.asarray(shading.collider_color[:3]) * light * 255
+    assert np.abs(image[y, x].astype(int) - expected).max() <= 4
+    for shader in ("phong", "texture", "mirror"):
+        assert np.abs(renderer.draw(shader, camera)[y, x].astype(int) - expected).max() <= 4, shader
 
 
 @pytest.mark.gl

@@ -77,7 +77,7 @@ def test_any_mcap_tool_decodes_it_from_the_embedded_schemas(small_log):
     with open(small_log, "rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
-    assert set(topics) == {"/scene", "/cloth/topology", "/cloth/frame", "/solver/stats"}
+    assert set(topics) == {"/scene", "/cloth/topology", "/colliders", "/cloth/frame", "/solver/stats"}
     assert all(s.encoding == "protobuf" and s.name.startswith("clothsim.") for s in topics.values())
     assert all(c.message_encoding == "protobuf" for c in summary.channels.values())
     frames = _decoded_frames(small_log)
@@ -109,7 +109,7 @@ def test_every_compression_holds_the_same_messages(small_log, tmp_path, run_cli,
     codecs, messages = _chunk_codecs_and_messages(other)
     default_codecs, default_messages = _chunk_codecs_and_messages(small_log)
     assert default_codecs == {"lz4"} and codecs == {"" if compression == "none" else compression}
-    assert len(messages) == len(default_messages) == 2 + 2 * 40
+    assert len(messages) == len(default_messages) == 3 + 2 * 40
     frames = {m[0] for m in default_messages if len(m[2]) > 1000}  # /cloth/frame (and the topology)
     assert [m for m in messages if m[0] in frames] == [m for m in default_messages if m[0] in frames]
     a, b = open_log(small_log), open_log(other)

@@ -1,4 +1,4 @@
-"""Log schema version 2: the arrays declared as packed numbers, the same bytes as version 1, which stays readable.
+"""Log schema versions 2 and 3: the arrays declared as packed numbers, the same bytes as version 1, which stays readable.
 The MCAP container itself passes `pymcap-cli doctor`, and a chunk that lies about its size is reported."""
 from __future__ import annotations
 
@@ -68,13 +68,22 @@ def test_version_1_arrays_read_as_their_own_embedded_schema_says(golden_dir):
         assert np.array_equal(np.frombuffer(decoded[i].positions, "<f4").reshape(-1, 3), log.frame(i).positions)
 
 
-def test_a_fresh_log_is_version_2(fresh_v2):
+def test_a_fresh_log_is_version_3(fresh_v2):
     log = open_log(fresh_v2)
-    assert SCHEMA_VERSION == 2 and log.schema_version == 2 and log.run["schema_version"] == "2"
+    assert SCHEMA_VERSION == 3 and log.schema_version == 3 and log.run["schema_version"] == "3"
 
 
-def test_version_2_writes_the_bytes_version_1_wrote(fresh_v2, golden_dir):
-    """Same arrays in, byte-identical frame and topology messages out: only the declared schema changed."""
+def test_older_logs_colliders_come_from_their_scene(golden_dir):
+    """Versions 1 and 2 have no /colliders: their planes and spheres, named as version 3 names them."""
+    sphere, plane = open_log(golden_dir / "sphere.mcap"), open_log(golden_dir / "plane.mcap")
+    assert [(c.name, c.kind, c.center, c.radius) for c in sphere.colliders] == \
+        [("sphere[0]", "sphere", tuple(s["origin"]), s["radius"]) for s in sphere.scene["sphere"]]
+    assert [(c.name, c.normal) for c in plane.colliders] == [("plane[0]", tuple(plane.scene["plane"][0]["normal"]))]
+
+
+def test_version_3_writes_the_bytes_version_1_wrote(fresh_v2, golden_dir):
+    """Same arrays in, byte-identical frame and topology messages out: only the declared schema changed (and
+    version 3 adds /colliders beside them)."""
     golden = golden_dir / "sphere.mcap"
     for topic in (TOPIC_TOPOLOGY, TOPIC_FRAME):
         assert _raw(fresh_v2, topic) == _raw(golden, topic), topic
@@ -98,17 +107,17 @@ def test_any_protobuf_reader_sees_numbers_in_version_2(fresh_v2):
 
 
 def test_a_newer_schema_version_is_refused(tmp_path, make_scene):
-    path = tmp_path / "v3.mcap"
+    path = tmp_path / "v4.mcap"
     with open(path, "wb") as f:
         writer = Writer(f)
         writer.start()
         sid = writer.register_schema("clothsim.Scene", "protobuf", messages.DESCRIPTOR_SET)
         cid = writer.register_channel("/scene", "protobuf", sid)
-        writer.add_message(cid, 0, messages.Scene(scene_json="{}", schema_version=3).SerializeToString(), 0)
+        writer.add_message(cid, 0, messages.Scene(scene_json="{}", schema_version=4).SerializeToString(), 0)
         tid = writer.register_channel("/cloth/topology", "protobuf", sid)
         writer.add_message(tid, 0, messages.ClothTopology().SerializeToString(), 0)
         writer.finish()
-    with pytest.raises(LogError, match="newer clothsim .log schema 3, this reader knows 1, 2"):
+    with pytest.raises(LogError, match="newer clothsim .log schema 4, this reader knows 1, 2, 3"):
         open_log(path)
 
 
@@ -150,7 +159,7 @@ def test_pymcap_doctor_rejects_the_mcap_writers_default_index_types(tmp_path):
 
 
 def test_info_prints_the_schema_version(simulated, golden_dir, run_cli):
-    assert "log schema v2" in run_cli("info", str(simulated)).stdout
+    assert "log schema v3" in run_cli("info", str(simulated)).stdout
     assert "log schema v1" in run_cli("info", str(golden_dir / "pinned2.mcap")).stdout
 
 

@@ -1,0 +1,155 @@
+"""Mesh colliders through every stage: the scene key and its bad inputs, the log's /colliders, info, replay and
+render."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from schemas.log import open_log
+from schemas.meshes import MAX_TRIANGLES
+
+REPO = Path(__file__).resolve().parents[2]
+TABLE = REPO / "scenes" / "models" / "table.obj"
+QUAD = np.array([[-0.5, 0.0, -0.5], [0.5, 0.0, -0.5], [0.5, 0.0, 0.5], [-0.5, 0.0, 0.5]])
+SMALL = ["cloth.num_width_points=12", "cloth.num_height_points=12"]
+
+
+def write_scene(folder: Path, meshes: list) -> Path:
+    scene = json.loads((REPO / "scenes" / "table.json").read_text())
+    scene["mesh"] = meshes
+    path = folder / "scene.json"
+    path.write_text(json.dumps(scene))
+    return path
+
+
+@pytest.fixture(scope="module")
+def mesh_log(tmp_path_factory, run_cli):
+    """A 12 x 12 cloth over the table (by absolute path) and a quad (by a path relative to the scene), the
+    quad scaled, turned and moved."""
+    folder = tmp_path_factory.mktemp("meshes")
+    trimesh.Trimesh(QUAD, [[0, 3, 2], [0, 2, 1]], process=False).export(folder / "quad.ply")
+    scene = write_scene(folder, [{"file": str(TABLE), "origin": [0.5, 0.0, 0.5], "friction": 0.4},
+                                 {"file": "quad.ply", "scale": [2, 1, 3], "rotation": [0, 90, 0],
+                                  "origin": [0.5, 0.2, 0.5], "friction": 0.1}])
+    log = folder / "scene.mcap"
+    result = run_cli("simulate", str(scene), "--frames", "40", "--out", str(log), "--quiet",
+                     *[a for o in SMALL for a in ("--set", o)])
+    assert result.returncode == 0, result.stderr
+    return log
+
+
+def test_the_log_holds_every_collider_once_in_world_space(mesh_log):
+    log = open_log(mesh_log)
+    assert log.schema_version == 3
+    assert [c.name for c in log.colliders] == ["plane[0]", "mesh[0]", "mesh[1]"]  # the solver's order
+    table, quad = log.colliders[1], log.colliders[2]
+    source = trimesh.load(TABLE, force="mesh", process=False)
+    assert table.num_triangles == len(source.faces) and table.closed and not quad.closed
+    np.testing.assert_allclose(table.vertices, np.asarray(source.vertices) + [0.5, 0, 0.5], atol=1e-6)
+    # scale [2, 1, 3], then 90 degrees about y, (x, y, z) -> (z, y, -x), then the origin
+    scaled = QUAD * [2, 1, 3]
+    expected = np.column_stack([scaled[:, 2], scaled[:, 1], -scaled[:, 0]]) + [0.5, 0.2, 0.5]
+    np.testing.assert_allclose(quad.vertices, expected, atol=1e-6)
+    assert quad.file == "quad.ply" and quad.friction == pytest.approx(0.1)
+
+
+def test_the_cloth_rests_on_the_mesh(mesh_log):
+    log = open_log(mesh_log)
+    last = log.frame(log.frame_count - 1).positions
+    assert last[:, 1].min() > 0.2  # held by the quad at y = 0.2 (it covers the cloth's whole square)
+    assert sum(log.stats(i)["object_contacts"] for i in range(log.frame_count)) > 0
+
+
+def test_info_lists_the_meshes_with_their_triangles(mesh_log, run_cli):
+    result = run_cli("info", str(mesh_log), "--json")
+    meshes = json.loads(result.stdout)["meshes"]
+    assert [(m["name"], m["triangles"], m["closed"]) for m in meshes] == [("mesh[0]", 544, True),
+                                                                          ("mesh[1]", 2, False)]
+    text = run_cli("info", str(mesh_log)).stdout
+    assert "1 plane(s), 2 mesh(es)" in text and "table.obj: 544 triangles" in text
+
+
+def test_replay_draws_each_mesh_grey(mesh_log, tmp_path):
+    from rerun.chunk import RrdReader
+    from pipeline.cli.main import main
+    from pipeline.stages.rerun_entities import COLLIDER_COLOR
+    rrd = tmp_path / "scene.rrd"
+    assert main(["replay", str(mesh_log), "--save", str(rrd), "--quiet"]) == 0
+    found = {}
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path.startswith("/world/meshes/") and chunk.is_static:
+            batch = chunk.to_record_batch()
+            found[chunk.entity_path] = {n: batch.column(n)[0] for n in batch.schema.names if ":" in n}
+    assert set(found) == {"/world/meshes/mesh_0", "/world/meshes/mesh_1"}
+    table = found["/world/meshes/mesh_0"]
+    assert len(table["Mesh3D:triangle_indices"].values) == 544
+    rgba = int(table["Mesh3D:albedo_factor"].values[0].as_py())
+    assert (rgba >> 24, (rgba >> 16) & 255, (rgba >> 8) & 255) == COLLIDER_COLOR  # grey: the cloth stands out
+
+
+@pytest.mark.gl
+def test_colliders_keep_their_own_material_whatever_the_cloths_shader(mesh_log, tmp_path):
+    from PIL import Image
+    from pipeline.cli.main import main
+    out = tmp_path / "r"
+    assert main(["render", str(mesh_log), "--shader", "normal,texture", "--frames", "0", "--size", "160x120",
+                 "--fit", "--camera-phi", "30", "--out", str(out), "--quiet"]) == 0
+    normal, texture = (np.asarray(Image.open(out / s / "frame_00000.png").convert("RGB"), dtype=int)
+                       for s in ("normal", "texture"))
+    # frame 0: the flat cloth at y = 1 over the table; below the cloth in the picture are only colliders
+    same = np.all(normal == texture, axis=-1)
+    background = np.all(normal == [64, 64, 64], axis=-1)
+    colliders = same & ~background
+    assert colliders.sum() > 500  # the table and floor are drawn, the same in both
+    assert (~same).sum() > 500  # while the cloth differs between the shaders
+    grey = normal[colliders]
+    assert np.abs(grey - grey.mean(axis=1, keepdims=True)).max() <= 12  # a neutral grey, not the cloth's colours
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d: "missing.obj", "mesh[0].file: missing.obj: no such file"),
+    (lambda d: (d / "empty.obj").write_text("v 0 0 0\n") and "empty.obj", "empty.obj: has no triangles"),
+    (lambda d: (d / "nan.obj").write_text("v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n") and "nan.obj",
+     "nan.obj: vertex 0 is not finite"),
+    (lambda d: (d / "index.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n") and "index.obj",
+     "index.obj: a face indexes a vertex the file does not have"),
+    (lambda d: (d / "garbage.ply").write_bytes(b"ply\nformat nonsense\n\x00\x01") and "garbage.ply",
+     "mesh[0].file: garbage.ply: "),
+    (lambda d: (d / "mesh.txt").write_text("x") and "mesh.txt", "unknown mesh format '.txt'"),
+])
+def test_a_bad_mesh_is_one_line_naming_scene_key_and_file(tmp_path, run_cli, make, message):
+    name = make(tmp_path)
+    scene = write_scene(tmp_path, [{"file": name, "friction": 0.3}])
+    out = tmp_path / "out.mcap"
+    result = run_cli("simulate", str(scene), "--frames", "2", "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.count("\n") == 1 and "Traceback" not in result.stderr
+    assert str(scene) in result.stderr and message in result.stderr
+    assert not out.exists()
+
+
+def test_more_triangles_than_the_limit_is_refused():
+    from schemas.meshes import MeshFileError, check_arrays
+    vertices = np.zeros((3, 3))
+    with pytest.raises(MeshFileError, match=f"has 4 triangles, more than the limit of 3"):
+        check_arrays(vertices, np.zeros((4, 3), dtype=np.int64), limit=3)
+    assert MAX_TRIANGLES >= 300_000  # the bench's largest mesh loads
+
+
+def test_set_reaches_a_mesh_entry_and_the_schema_names_the_key(tmp_path, run_cli):
+    from schemas.scene import SceneError, load_scene
+    scene, _ = load_scene("table", ["mesh[0].scale=2", "mesh[0].rotation=[0, 45, 0]"])
+    assert scene["mesh"][0]["scale"] == 2 and scene["mesh"][0]["rotation"] == [0, 45, 0]
+    assert scene["mesh"][0]["resolved_file"] == "scenes/models/table.obj"  # a built-in's: the same everywhere
+    with pytest.raises(SceneError, match=r"table\.json, with mesh\[0\]\.scale=-1: mesh\[0\]\.scale"):
+        load_scene("table", ["mesh[0].scale=-1"])
+    with pytest.raises(SceneError, match=r"mesh\[3\]: no such item \(there are 1\)"):
+        load_scene("table", ["mesh[3].scale=2"])
+    result = run_cli("simulate", "table", "--set", "mesh[0].file=nowhere.stl", "--frames", "2",
+                     "--out", str(tmp_path / "x.mcap"))
+    assert result.returncode == 2 and "with mesh[0].file=nowhere.stl: mesh[0].file: nowhere.stl: no such file" \
+        in result.stderr
