@@ -153,3 +153,41 @@ def test_set_reaches_a_mesh_entry_and_the_schema_names_the_key(tmp_path, run_cli
                      "--out", str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "with mesh[0].file=nowhere.stl: mesh[0].file: nowhere.stl: no such file" \
         in result.stderr
+
+
+@pytest.mark.parametrize("fmt", ["usd", "obj", "ply", "foxglove"])
+def test_every_export_holds_the_meshes(mesh_log, tmp_path, fmt):
+    from pipeline.stages.export import export_log
+    log = open_log(mesh_log)
+    table, quad = (c for c in log.colliders if c.kind == "mesh")
+    if fmt == "usd":
+        pytest.importorskip("pxr", reason="usd-core, the usd extra")
+        from pxr import Usd, UsdGeom
+        export_log(log, "usd", tmp_path / "out.usda", range(0, 3), quiet=True)
+        stage = Usd.Stage.Open(str(tmp_path / "out.usda"))
+        for collider in (table, quad):
+            prim = UsdGeom.Mesh(stage.GetPrimAtPath(f"/World/Colliders/mesh_{collider.index}"))
+            assert np.array_equal(np.asarray(prim.GetPointsAttr().Get()), collider.vertices)
+            assert np.array_equal(np.asarray(prim.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3),
+                                  collider.triangles)
+        assert stage.GetPrimAtPath("/World/Colliders/mesh_0").GetAttribute("clothsim:file").Get() == str(TABLE)
+    elif fmt in ("obj", "ply"):
+        export_log(log, fmt, tmp_path / "out", range(0, 3), quiet=True)
+        for collider in (table, quad):
+            mesh = trimesh.load(tmp_path / "out" / f"mesh_{collider.index}.{fmt}", force="mesh", process=False)
+            np.testing.assert_allclose(mesh.vertices, collider.vertices, atol=1e-6)
+            assert np.array_equal(mesh.faces, collider.triangles)
+        assert len(list((tmp_path / "out").glob("frame_*"))) == 3  # and the cloth's frames beside them
+    else:
+        from mcap.reader import make_reader
+
+        from pipeline.stages.export.foxglove import SceneUpdate
+        export_log(log, "foxglove", tmp_path / "out.foxglove.mcap", range(0, 3), quiet=True)
+        with open(tmp_path / "out.foxglove.mcap", "rb") as f:
+            (data,) = [m.data for _, _, m in make_reader(f).iter_messages(topics=["/scene/colliders"])]
+        entities = {e.id: e for e in SceneUpdate.FromString(data).entities}
+        assert set(entities) == {"plane_0", "mesh_0", "mesh_1"}
+        (triangles,) = entities["mesh_0"].triangles
+        points = np.array([(p.x, p.y, p.z) for p in triangles.points])
+        assert len(points) == 3 * table.num_triangles
+        np.testing.assert_allclose(points, table.vertices[table.triangles.ravel()], atol=1e-6)

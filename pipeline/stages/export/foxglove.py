@@ -3,7 +3,7 @@
   /cloth/mesh       foxglove.SceneUpdate, every exported frame: entity "cloth" with one TriangleListPrimitive
                     (the N vertices once, the topology's indices, one colour), in frame "cloth"
   /scene/colliders  foxglove.SceneUpdate, once at t = 0: each sphere a SpherePrimitive, each plane a thin
-                    CubePrimitive, in frame "cloth"
+                    CubePrimitive, each mesh collider a TriangleListPrimitive (entity "mesh_N"), in frame "cloth"
   /tf               foxglove.FrameTransform, once at t = 0: Foxglove's z-up "world" to the cloth's y-up "cloth"
                     frame (+90 degrees about x, so the cloth's +y is the world's +z)
   /scene            clothsim.Scene, copied from the log;  /solver/stats  clothsim.SolverStats, copied per frame
@@ -38,6 +38,7 @@ TriangleList = foxglove.message_class("TriangleListPrimitive")
 Sphere, Cube = foxglove.message_class("SpherePrimitive"), foxglove.message_class("CubePrimitive")
 FrameTransform, Color = foxglove.message_class("FrameTransform"), foxglove.message_class("Color")
 Pose, Vector3, Quaternion = (foxglove.message_class(n) for n in ("Pose", "Vector3", "Quaternion"))
+Point3 = foxglove.message_class("Point3")
 
 
 def check_available() -> None:
@@ -62,7 +63,8 @@ def mesh_update(ns: int, positions: np.ndarray, head: bytes, indices: bytes) -> 
     return protowire.length_delimited(UPDATE_ENTITIES, entity)
 
 
-def colliders_update(scene: dict) -> bytes:
+def colliders_update(scene: dict, colliders=()) -> bytes:
+    """`colliders`: the log's (schemas.log.colliders), for the meshes; spheres and planes come from the scene."""
     cloth, entities = scene.get("cloth", {}), []
     for i, s in enumerate(scene.get("sphere", [])):
         d = 2.0 * float(s["radius"])
@@ -73,6 +75,11 @@ def colliders_update(scene: dict) -> bytes:
         entities.append(SceneEntity(timestamp=_stamp(0), frame_id=CLOTH, id=f"plane_{i}", cubes=[
             Cube(pose=_pose(p["point"], plane_rotation(p["normal"])), size=Vector3(x=side, y=side, z=PLANE_THICKNESS),
                  color=_color(COLLIDER_RGBA))]))
+    for c in (c for c in colliders if c.kind == "mesh"):
+        corners = c.vertices[c.triangles.ravel()]  # a triangle list: three points a triangle
+        entities.append(SceneEntity(timestamp=_stamp(0), frame_id=CLOTH, id=f"mesh_{c.index}", triangles=[
+            TriangleList(pose=_pose(), color=_color(COLLIDER_RGBA),
+                         points=[Point3(x=float(x), y=float(y), z=float(z)) for x, y, z in corners])]))
     return SceneUpdate(entities=entities).SerializeToString()
 
 
@@ -112,7 +119,7 @@ def write(log, frames: range, path, tick) -> None:
 
         start = frame_time_ns(frames[0], fps)
         add(TOPIC_TF, start, world_to_cloth())
-        add(TOPIC_COLLIDERS, start, colliders_update(log.scene))
+        add(TOPIC_COLLIDERS, start, colliders_update(log.scene, log.colliders))
         add("/scene", start, _scene_message(log))
         for index in frames:
             frame, ns = read_frame(log, index), frame_time_ns(index, fps)

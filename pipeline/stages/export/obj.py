@@ -1,4 +1,5 @@
-"""OBJ: a folder with one frame_NNNNN.obj per exported frame (NNNNN = the log frame) and one cloth.mtl.
+"""OBJ: a folder with one frame_NNNNN.obj per exported frame (NNNNN = the log frame) and one cloth.mtl, and
+beside them one mesh_N.obj per mesh collider (its world-space `v` and `f`, once: it does not move).
 
 Each file holds the cloth at that frame: `v` (metres, y-up), `vt` (the topology's uvs), `vn` (the logged
 normals) and `f v/vt/vn` triangles, all indexed alike. Numbers have 6 decimals (a micrometre), formatted by
@@ -49,6 +50,15 @@ def write(log, frames: range, folder, tick) -> None:
     uvs = text.vectors("vt ", topology.uvs, DECIMALS)
     tail = b"usemtl cloth\ns off\n" + faces(topology.triangles)
     (folder / MATERIAL).write_bytes(MTL)
+    for collider in (c for c in log.colliders if c.kind == "mesh"):
+        with open(folder / f"mesh_{collider.index}.obj", "wb") as f:
+            f.write(f"# clothsim export of {log.path.name}: collider {collider.name} ({collider.file}), "
+                    f"{collider.num_triangles} triangles\no {collider.name.replace('[', '_').rstrip(']')}\n".encode())
+            f.write(text.vectors("v ", collider.vertices, DECIMALS))
+            f.write(text.lines("f ", [text.number_rows(collider.triangles[:, 0].astype(np.float64) + 1, 0), " ",
+                                      text.number_rows(collider.triangles[:, 1].astype(np.float64) + 1, 0), " ",
+                                      text.number_rows(collider.triangles[:, 2].astype(np.float64) + 1, 0)],
+                               separator=""))
     for index in frames:
         frame = read_frame(log, index)
         with open(folder / file_name(index), "wb") as f:

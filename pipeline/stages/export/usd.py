@@ -3,7 +3,8 @@
   /World                  the default prim; the stage is y-up, in metres
   /World/Cloth            UsdGeom.Mesh: faces from the topology, `st` from its uvs, points, normals and extent
                           time-sampled, one sample per exported frame at time code k = log frame k
-  /World/Colliders/...    each sphere a UsdGeom.Sphere, each plane a large quad (a UsdGeom.Mesh)
+  /World/Colliders/...    each sphere a UsdGeom.Sphere, each plane a large quad (a UsdGeom.Mesh), each mesh
+                          collider a UsdGeom.Mesh of its world-space triangles (mesh_0, ...)
 
 timeCodesPerSecond = framesPerSecond = the log's frame rate, so time code k plays at the log's sim_time.
 pxr comes from the optional `usd` extra (usd-core); the rest of clothsim never imports it."""
@@ -77,7 +78,7 @@ def write(log, frames: range, path, tick) -> None:
 
 def _colliders(stage, log, Gf, Sdf, UsdGeom, Vt) -> None:
     cloth = log.scene.get("cloth", {})
-    if log.scene.get("sphere") or log.scene.get("plane"):
+    if log.colliders:
         UsdGeom.Xform.Define(stage, "/World/Colliders")
     for i, sphere in enumerate(log.scene.get("sphere", [])):
         prim = UsdGeom.Sphere.Define(stage, f"/World/Colliders/sphere_{i}")
@@ -98,3 +99,16 @@ def _colliders(stage, log, Gf, Sdf, UsdGeom, Vt) -> None:
                                              Gf.Vec3f(*map(float, corners.max(0)))]))
         prim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*COLLIDER_COLOR)]))
         prim.GetPrim().CreateAttribute("clothsim:friction", Sdf.ValueTypeNames.Float).Set(float(plane["friction"]))
+    for collider in (c for c in log.colliders if c.kind == "mesh"):
+        prim = UsdGeom.Mesh.Define(stage, f"/World/Colliders/mesh_{collider.index}")
+        prim.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(collider.vertices, dtype=np.float32)))
+        prim.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(collider.num_triangles, 3, np.int32)))
+        prim.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(collider.triangles.astype(np.int32).ravel()))
+        prim.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        prim.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+        prim.CreateDoubleSidedAttr(not collider.closed)
+        prim.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, collider.vertices.min(0))),
+                                             Gf.Vec3f(*map(float, collider.vertices.max(0)))]))
+        prim.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*COLLIDER_COLOR)]))
+        prim.GetPrim().CreateAttribute("clothsim:friction", Sdf.ValueTypeNames.Float).Set(collider.friction)
+        prim.GetPrim().CreateAttribute("clothsim:file", Sdf.ValueTypeNames.String).Set(collider.file)
