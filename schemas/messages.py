@@ -34,10 +34,11 @@ Scene = message_class("Scene")
 ClothTopology = message_class("ClothTopology")
 ClothFrame = message_class("ClothFrame")
 SolverStats = message_class("SolverStats")
+Colliders = message_class("Colliders")
 ColliderPoses = message_class("ColliderPoses")
 
 ARRAY_FIELDS = {"ClothTopology": ("triangles", "uvs", "pinned"), "ClothFrame": ("positions", "normals"),
-                "ColliderPoses": ("poses",)}
+                "Collider": ("vertices", "triangles"), "ColliderPoses": ("poses",)}
 
 
 def _wire_pool() -> descriptor_pool.DescriptorPool:
@@ -61,4 +62,5 @@ def wire_class(name: str):
     return message_factory.GetMessageClass(_wire.FindMessageTypeByName(f"{PACKAGE}.{name}"))
 
 
-WIRE = {name: wire_class(name) for name in ("Scene", "ClothTopology", "ClothFrame", "SolverStats", "ColliderPoses")}
+WIRE = {name: wire_class(name) for name in ("Scene", "ClothTopology", "ClothFrame", "SolverStats", "Colliders",
+                                            "ColliderPoses")}

@@ -37,13 +37,13 @@ class Frame:
 
 
 def collider_poses(model, t: float):
-    """(names, (C, 12) poses at time t) of every sphere, then plane ("sphere[0]", ...), the identity for the
-    still ones; None where no collider moves."""
+    """(names, (C, 12) poses at time t) of every collider in the solver's order, planes, spheres, meshes
+    ("plane[0]", ...: the log's /colliders names), the identity for the still ones; None where none moves."""
     if not model.colliders_move:
         return None
     at = poses_at(model.paths, t)
     names, poses = [], []
-    for key, paths in (("sphere", model.sphere_paths), ("plane", model.plane_paths)):
+    for key, paths in (("plane", model.plane_paths), ("sphere", model.sphere_paths), ("mesh", model.mesh_paths)):
         for i, q in enumerate(paths):
             names.append(f"{key}[{i}]")
             poses.append(IDENTITY_POSE if q < 0 else at[q])
@@ -57,6 +57,8 @@ def escape_radius(model, sim_time: float) -> float:
         extent = max(extent, float(np.linalg.norm(s[:3] - model.rest_positions.mean(0))) + s[3])
     for p in model.planes:
         extent = max(extent, float(np.linalg.norm(p[:3] - model.rest_positions.mean(0))))
+    for mesh in model.meshes:
+        extent = max(extent, float(np.linalg.norm(mesh.vertices - model.rest_positions.mean(0), axis=1).max()))
     if model.paths.count:  # a moving object or pin may take the cloth as far as its path goes
         extent += float(np.abs(model.paths.offsets).sum(axis=1).max(initial=0.0))
     fall = 0.5 * float(np.linalg.norm(model.gravity)) * (sim_time + 1.0) ** 2

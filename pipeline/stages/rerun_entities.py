@@ -7,6 +7,7 @@ import json
 import numpy as np
 import rerun as rr
 
+from pipeline.stages.collider_meshes import drawn_meshes
 from pipeline.stages.collider_motion import moving_colliders
 from pipeline.stages.rerun_motion import log_moving_static, send_poses
 
@@ -15,6 +16,7 @@ CLOTH = "/world/cloth"
 PINNED = "/world/pinned"
 SPHERES = "/world/spheres"
 PLANES = "/world/planes"
+MESHES = "/world/meshes"  # one entity per mesh collider: /world/meshes/mesh_0, ...
 SCENE_DOCUMENT = "/scene"
 FRAME_TIMELINE, TIME_TIMELINE = "frame", "sim_time"
 
@@ -73,10 +75,22 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
             vertices, normals, triangles = plane_quads(still, cloth_center, collider_inset(log))
             rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
                                       albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+    for name, vertices, triangles, normals in drawn_meshes(log):
+        mesh = rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
+                         albedo_factor=COLLIDER_COLOR)
+        if name in moving:
+            shapes[name] = mesh
+        else:
+            rec.log(mesh_entity(name), mesh, static=True)
     log_moving_static(rec, log, shapes)
     for field, path in STAT_SERIES.items():
         rec.log(path, rr.SeriesLines(names=field.replace("_", " ")), static=True)
     rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def mesh_entity(name: str) -> str:
+    """mesh[0] -> /world/meshes/mesh_0"""
+    return f"{MESHES}/{name.replace('[', '_').rstrip(']')}"
 
 
 def collider_inset(log) -> float:
@@ -119,6 +133,7 @@ def scene_markdown(log) -> str:
     cloth, solver = log.scene["cloth"], log.solver
     colliders = [f"{len(log.scene.get(k) or [])} {k}{'s' if len(log.scene.get(k) or []) != 1 else ''}"
                  for k in ("sphere", "plane")]
+    colliders += [f"{c.name} `{c.file}` ({c.num_triangles} triangles)" for c in log.colliders if c.kind == "mesh"]
     lines = [f"# {log.path.name}", "",
              f"- source: `{log.source}`",
              f"- cloth: {log.topology.num_width_points} x {log.topology.num_height_points} masses, "

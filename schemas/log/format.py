@@ -7,15 +7,20 @@ import numpy as np
 
 from schemas import messages
 
-# 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields; 3: mesh colliders
-# (issue 22); 4: /colliders/poses, where colliders move (a reader of 1-3 reads the rest of the log as before)
+# 2: the arrays are packed repeated numbers, the same bytes as version 1's bytes fields
+# 3: /colliders, every collider once (mesh colliders' world-space vertices and triangles); older logs' colliders
+#    are read from their scene
+# 4: /colliders/poses, every collider's pose every frame of a run in which one moves (issue 23); absent
+#    otherwise, so a reader of 3 reads the rest of a version 4 log as before
 SCHEMA_VERSION = 4
 READABLE_VERSIONS = (1, 2, 3, 4)
-TOPIC_SCENE, TOPIC_TOPOLOGY = "/scene", "/cloth/topology"
+COLLIDERS_SINCE = 3
+TOPIC_SCENE, TOPIC_TOPOLOGY, TOPIC_COLLIDERS = "/scene", "/cloth/topology", "/colliders"
 TOPIC_FRAME, TOPIC_STATS = "/cloth/frame", "/solver/stats"
 TOPIC_POSES = "/colliders/poses"  # every frame, only in a run where a collider moves: its channel is made then
 TOPICS = {TOPIC_SCENE: messages.Scene, TOPIC_TOPOLOGY: messages.ClothTopology,
-          TOPIC_FRAME: messages.ClothFrame, TOPIC_STATS: messages.SolverStats}
+          TOPIC_COLLIDERS: messages.Colliders, TOPIC_FRAME: messages.ClothFrame,
+          TOPIC_STATS: messages.SolverStats}
 MOTION_TOPICS = {TOPIC_POSES: messages.ColliderPoses}
 WIRE_TOPICS = {topic: messages.WIRE[cls.DESCRIPTOR.name]
                for topic, cls in {**TOPICS, **MOTION_TOPICS}.items()}  # what we parse

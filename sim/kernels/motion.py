@@ -10,14 +10,19 @@ the reference's rules to it with two changes that make them relative to the movi
     c + (1 - friction) (target - c), where c is the surface's own point at the mass's last position carried
     by the surface from t0 to t1 (c = x_last for a still collider: the reference's rule). A collider that
     moves carries what rests on it; friction 1 moves it exactly with the surface.
+A moving mesh is never rebuilt: the masses' new positions go into its rest frame by the pose at t1, their last
+positions by the pose at t0, sim.kernels.mesh_collisions runs there on the mesh's own grid, and the masses it
+moved come back by the pose at t1. In the mesh's frame the motion is relative, so its friction is too.
 """
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from sim.kernels.collisions import SURFACE_OFFSET
-from sim.kernels.paths import IDENTITY_POSE, POSE_SIZE, PathTable, apply_pose, carry, path_pose, rotate
+from sim.kernels.mesh_collisions import collide_meshes
+from sim.kernels.paths import IDENTITY_POSE, POSE_SIZE, PathTable, apply_pose, carry, path_pose, rotate, to_rest
+from sim.kernels.surface import SURFACE_OFFSET
+from sim.mesh_grid import mesh_args
 
 
 class MotionArgs(NamedTuple):
@@ -37,6 +42,10 @@ class MotionArgs(NamedTuple):
     sphere_path: np.ndarray  # (K,) int64
     sphere_rest: np.ndarray  # (K, 5)
     collider_poses: np.ndarray  # (P + K, 2, 12) scratch: each plane's, then sphere's pose at t0 and t1
+    meshes_move: bool  # some mesh has a path: meshes go through `meshes`, one at a time, not Colliders.meshes
+    mesh_path: np.ndarray  # (Mm,) int64
+    meshes: tuple  # MeshArgs of each mesh alone, where meshes move (else one empty placeholder)
+    local: np.ndarray  # (3, N, 3) scratch: positions, last positions, positions before the pass, in a mesh's frame
 
 
 IDENTITY_POSE_ARRAY = IDENTITY_POSE  # a global array: a constant in the kernels
@@ -84,8 +93,23 @@ def move(x, x_last, motion, planes, spheres):
 
 
 @njit(cache=True, error_model="numpy")
-def collide_moving(x, x_last, pinned, planes, spheres, motion, contacts):
-    """collide_objects's rules on moving colliders (see the module's doc). Returns the number of masses moved."""
+def _collide_moving_mesh(x, x_last, pinned, args, now, before, local, contacts):
+    """One moving mesh's pass in its own frame (see the module's doc)."""
+    lx, ll, l0 = local[0], local[1], local[2]
+    for i in range(x.shape[0]):
+        lx[i, 0], lx[i, 1], lx[i, 2] = to_rest(now, x[i, 0], x[i, 1], x[i, 2])
+        ll[i, 0], ll[i, 1], ll[i, 2] = to_rest(before, x_last[i, 0], x_last[i, 1], x_last[i, 2])
+        l0[i, 0], l0[i, 1], l0[i, 2] = lx[i, 0], lx[i, 1], lx[i, 2]
+    collide_meshes(lx, ll, pinned, args, contacts)
+    for i in range(x.shape[0]):
+        if lx[i, 0] != l0[i, 0] or lx[i, 1] != l0[i, 1] or lx[i, 2] != l0[i, 2]:
+            x[i, 0], x[i, 1], x[i, 2] = apply_pose(now, lx[i, 0], lx[i, 1], lx[i, 2])
+
+
+@njit(cache=True, error_model="numpy")
+def collide_moving(x, x_last, pinned, planes, spheres, meshes, motion, contacts):
+    """collide_objects's rules on moving colliders, then the meshes (`meshes`, the Colliders' MeshArgs, where
+    none moves; see the module's doc). Returns the number of masses moved."""
     before_planes = motion.planes_before
     poses = motion.collider_poses
     n_planes = planes.shape[0]
@@ -127,6 +151,17 @@ def collide_moving(x, x_last, pinned, planes, spheres, motion, contacts):
             x[i, 1] = cy + keep * (spheres[s, 1] + dy / dist * r - cy)
             x[i, 2] = cz + keep * (spheres[s, 2] + dz / dist * r - cz)
             contacts[i] = 1
+    if motion.meshes_move:
+        for m in range(motion.mesh_path.shape[0]):
+            q = motion.mesh_path[m]
+            if q < 0:
+                collide_meshes(x, x_last, pinned, motion.meshes[m], contacts)
+            else:
+                _collide_moving_mesh(x, x_last, pinned, motion.meshes[m], motion.path_poses[q, 1],
+                                     motion.path_poses[q, 0], motion.local, contacts)
+    elif meshes.count > 0:
+        collide_meshes(x, x_last, pinned, meshes, contacts)
+    for i in range(x.shape[0]):
         touched += contacts[i]
     return touched
 
@@ -135,7 +170,9 @@ def motion_args(model, clock) -> MotionArgs:
     """MotionArgs of a model (placeholders of the same types where nothing moves: one compilation)."""
     paths = model.paths
     moving_pins = np.flatnonzero(model.pin_paths >= 0)
-    colliders_move = bool((model.plane_paths >= 0).any() or (model.sphere_paths >= 0).any())
+    colliders_move = model.colliders_move
+    meshes_move = bool((model.mesh_paths >= 0).any())
+    n = model.num_masses
     return MotionArgs(
         on=bool(paths.count > 0), colliders_move=colliders_move, clock=clock, dt=float(model.dt), paths=paths,
         path_poses=np.zeros((paths.count, 2, POSE_SIZE)),
@@ -144,4 +181,7 @@ def motion_args(model, clock) -> MotionArgs:
         plane_path=model.plane_paths.astype(np.int64), plane_rest=model.planes.copy(),
         planes_before=model.planes.copy(),
         sphere_path=model.sphere_paths.astype(np.int64), sphere_rest=model.spheres.copy(),
-        collider_poses=np.zeros((model.planes.shape[0] + model.spheres.shape[0], 2, POSE_SIZE)))
+        collider_poses=np.zeros((model.planes.shape[0] + model.spheres.shape[0], 2, POSE_SIZE)),
+        meshes_move=meshes_move, mesh_path=model.mesh_paths.astype(np.int64),
+        meshes=tuple(mesh_args([mesh], n) for mesh in model.meshes) if meshes_move else (mesh_args((), 1),),
+        local=np.zeros((3, n if meshes_move else 1, 3)))

@@ -121,3 +121,12 @@ def poses_at(table: PathTable, t: float) -> np.ndarray:
     for q in range(table.count):
         path_pose(table, q, float(t), out[q])
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def to_rest(pose, x, y, z):
+    """The point of the rest placement that `pose` takes to (x, y, z): R^T (p - b)."""
+    lx, ly, lz = x - pose[9], y - pose[10], z - pose[11]
+    return (pose[0] * lx + pose[3] * ly + pose[6] * lz,
+            pose[1] * lx + pose[4] * ly + pose[7] * lz,
+            pose[2] * lx + pose[5] * ly + pose[8] * lz)

@@ -56,7 +56,8 @@ def apply_corrections(x, x_last, args, chunks):
     if args.colliders.has_objects:
         if motion.colliders_move:
             counters[OBJECT_CONTACTS] += collide_moving(x, x_last, args.pinned, args.colliders.planes,
-                                                        args.colliders.spheres, motion, args.colliders.contacts)
+                                                        args.colliders.spheres, args.colliders.meshes, motion,
+                                                        args.colliders.contacts)
         else:
             counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders)
     if args.stretch_limit:
@@ -105,7 +106,8 @@ def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corre
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
-CALLEE_FILES = ("collisions.py", "constraint.py", "motion.py", "paths.py", "self_collision.py", "springs.py", "wind.py")
+CALLEE_FILES = ("collisions.py", "constraint.py", "mesh_collisions.py", "motion.py", "paths.py", "self_collision.py",
+                "springs.py", "surface.py", "wind.py")
 
 
 def _drop_stale_cache() -> None:

@@ -26,10 +26,10 @@ def test_every_frame_holds_each_colliders_pose(tmp_path, make_scene):
     paths = build_model(scene).paths
     for frame in (0, 9, 18, 24):
         names, poses = log.collider_poses(frame)
-        assert names == ["sphere[0]", "plane[0]"]
-        assert np.allclose(poses[0], poses_at(paths, frame / 90.0)[0], atol=1e-12)
-        assert np.array_equal(poses[1], np.eye(3).ravel().tolist() + [0, 0, 0])  # the still plane
-    r, b = poses[0, :9].reshape(3, 3), poses[0, 9:]
+        assert names == ["plane[0]", "sphere[0]"]  # the solver's order, the names of /colliders
+        assert np.allclose(poses[1], poses_at(paths, frame / 90.0)[0], atol=1e-12)
+        assert np.array_equal(poses[0], np.eye(3).ravel().tolist() + [0, 0, 0])  # the still plane
+    r, b = poses[1, :9].reshape(3, 3), poses[1, 9:]
     assert np.allclose(r @ [0.5, 0.5, 0.5] + b, [0.8, 0.5, 0.6])  # about its own origin: moved by the offset
     log.verify()
 
