@@ -111,3 +111,21 @@ def triangle_mesh(vertices, triangles, normals) -> Mesh:
     return Mesh(vertices, np.asarray(normals, dtype=np.float32).reshape(n, 3), np.zeros((n, 2), np.float32),
                 np.zeros((n, 4), np.float32), np.asarray(triangles, dtype=np.uint32).reshape(-1, 3),
                 np.zeros((0, 2), np.uint32))
+
+
+def gl_matrix(m: np.ndarray) -> bytes:
+    return np.ascontiguousarray(m.T, dtype="f4").tobytes()  # GLSL matrices are column-major
+
+
+def model_matrix(translation=(0, 0, 0), scale=1.0) -> np.ndarray:
+    m = np.identity(4) * scale
+    m[3, 3] = 1.0
+    m[:3, 3] = translation
+    return m
+
+
+def posed(placed: list, poses) -> list:
+    """Model matrices of objects moved rigidly: pose @ placed for each 4 x 4 pose given, the placement itself
+    where the pose is None or missing (a still collider in a moving scene)."""
+    poses = list(poses) + [None] * (len(placed) - len(poses))
+    return [m if pose is None else np.asarray(pose) @ m for m, pose in zip(placed, poses)]

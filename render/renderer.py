@@ -15,6 +15,7 @@ from render import geometry, textures
 from render.camera import Camera
 from render.context import create_context
 from render.geometry import SPRING_KINDS
+from render.geometry import gl_matrix as _matrix, model_matrix as _model_matrix
 
 SHADER_DIR = Path(__file__).with_name("shaders")
 # shader name -> (vertex, fragment) files; displacement moves vertices, then shades like bump
@@ -75,17 +76,6 @@ def load_shader_source(name: str) -> str:
     """A GLSL file with its `#include "file"` lines replaced by the files' text (one level is enough here)."""
     text = (SHADER_DIR / name).read_text()
     return _INCLUDE.sub(lambda m: (SHADER_DIR / m.group(1)).read_text(), text)
-
-
-def _matrix(m: np.ndarray) -> bytes:
-    return np.ascontiguousarray(m.T, dtype="f4").tobytes()  # GLSL matrices are column-major
-
-
-def _model_matrix(translation=(0, 0, 0), scale=1.0) -> np.ndarray:
-    m = np.identity(4) * scale
-    m[3, 3] = 1.0
-    m[:3, 3] = translation
-    return m
 
 
 class _Drawable:
@@ -191,15 +181,11 @@ class Renderer:
         self._placed = (list(self._spheres), [m for _, m in self._planes], [m for _, m in self._meshes])
 
     def pose_objects(self, sphere_poses=(), plane_poses=(), mesh_poses=()) -> None:
-        """Move the objects of set_objects rigidly, frame by frame: a 4 x 4 matrix (None, or none given: where
-        set_objects put it) per sphere, plane and mesh, applied after the placement set_objects gave it."""
-        def moved(bases, poses):
-            poses = list(poses) + [None] * (len(bases) - len(poses))
-            return [base if pose is None else np.asarray(pose) @ base for base, pose in zip(bases, poses)]
-        spheres, planes, meshes = self._placed
-        self._spheres = moved(spheres, sphere_poses)
-        self._planes = [(d, m) for (d, _), m in zip(self._planes, moved(planes, plane_poses))]
-        self._meshes = [(d, m) for (d, _), m in zip(self._meshes, moved(meshes, mesh_poses))]
+        """Move the objects of set_objects rigidly (a moving collider, frame by frame): geometry.posed."""
+        spheres, planes, meshes = map(geometry.posed, self._placed, (sphere_poses, plane_poses, mesh_poses))
+        self._spheres = spheres
+        self._planes = [(d, m) for (d, _), m in zip(self._planes, planes)]
+        self._meshes = [(d, m) for (d, _), m in zip(self._meshes, meshes)]
 
     def set_textures(self, color=None, height=None, cube_faces=None) -> None:
         """color (H, W, 3) uint8, height (H, W) in [0, 1], cube_faces (6, N, N, 3) uint8: an array, a function

@@ -62,7 +62,7 @@ def test_replay_animates_the_moving_sphere(moving_log, tmp_path):
     frames, _, translations = recording.temporal("/world/moving/sphere_0", "Transform3D:translation")
     assert frames == list(range(FRAMES))
     names, poses = moving_log.collider_poses(FRAMES - 1)
-    assert np.allclose(translations[-1], poses[0, 9:], atol=1e-6)
+    assert np.allclose(translations[-1], poses[names.index("sphere[0]"), 9:], atol=1e-6)
 
 
 @pytest.mark.gl
@@ -122,7 +122,8 @@ def test_foxglove_sends_the_spheres_frame_transform_every_frame(moving_log, tmp_
     assert len(moving) == FRAMES and all(t.parent_frame_id == "cloth" for t in moving)
     last = moving[-1]
     names, poses = moving_log.collider_poses(FRAMES - 1)
-    assert [last.translation.x, last.translation.y, last.translation.z] == pytest.approx(poses[0, 9:].tolist())
+    expected = poses[names.index("sphere[0]"), 9:].tolist()
+    assert [last.translation.x, last.translation.y, last.translation.z] == pytest.approx(expected)
     (colliders,) = [SceneUpdate.FromString(d) for topic, _, d in messages if topic == "/scene/colliders"]
     frames = {e.id: e.frame_id for e in colliders.entities}
     assert frames == {"sphere_0": "sphere_0", "plane_0": "cloth"}
