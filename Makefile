@@ -12,7 +12,7 @@ SHADER ?= phong
 FRAMES ?=
 SIZE ?= 800x600
 OUT ?= out
-SCENES := pinned2 pinned4 sphere plane selfCollision table flag rollingSphere
+SCENES := pinned2 pinned4 sphere plane selfCollision table flag rollingSphere tablecloth
 DEMO_SECONDS ?= 3
 
 FRAMES_ARG := $(if $(FRAMES),--frames $(FRAMES),--duration $(DEMO_SECONDS))
@@ -85,6 +85,7 @@ SHADER_selfCollision := phong
 SHADER_table := texture
 SHADER_flag := phong
 SHADER_rollingSphere := phong
+SHADER_tablecloth := texture
 # and a camera that shows it: cloths that end up lying down are seen from 40 degrees above
 CAMERA_plane := --camera-phi 50
 CAMERA_selfCollision := --camera-phi 50
@@ -92,6 +93,7 @@ CAMERA_sphere := --camera-phi 70
 CAMERA_table := --camera-phi 60
 CAMERA_flag := --camera-theta 60 --camera-phi 70
 CAMERA_rollingSphere := --camera-phi 75
+CAMERA_tablecloth := --camera-phi 60 --camera-theta 60
 CAMERA ?=
 RENDER_FRAMES ?=
 VIDEO_FRAMES := ::3

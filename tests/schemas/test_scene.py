@@ -13,7 +13,8 @@ REFERENCE_NAMES = ["pinned2", "pinned4", "plane", "selfCollision", "sphere"]
 
 
 def test_builtin_scenes_are_the_reference_files_byte_for_byte(reference_dir, repo):
-    assert builtin_scene_names() == sorted(REFERENCE_NAMES + ["table", "flag", "rollingSphere"])  # and clothsim's demos
+    # and clothsim's own demos beside them
+    assert builtin_scene_names() == sorted(REFERENCE_NAMES + ["table", "flag", "rollingSphere", "tablecloth"])
     for name in REFERENCE_NAMES:
         assert (repo / "scenes" / f"{name}.json").read_bytes() == \
                (reference_dir / "scenes" / f"{name}.json").read_bytes()
