@@ -44,7 +44,7 @@ def mesh_log(tmp_path_factory, run_cli):
 
 def test_the_log_holds_every_collider_once_in_world_space(mesh_log):
     log = open_log(mesh_log)
-    assert log.schema_version == 3
+    assert log.schema_version >= 3  # 3 brought /colliders; 4 (issue 23) keeps it
     assert [c.name for c in log.colliders] == ["plane[0]", "mesh[0]", "mesh[1]"]  # the solver's order
     table, quad = log.colliders[1], log.colliders[2]
     source = trimesh.load(TABLE, force="mesh", process=False)

@@ -127,3 +127,36 @@ def test_foxglove_sends_the_spheres_frame_transform_every_frame(moving_log, tmp_
     (colliders,) = [SceneUpdate.FromString(d) for topic, _, d in messages if topic == "/scene/colliders"]
     frames = {e.id: e.frame_id for e in colliders.entities}
     assert frames == {"sphere_0": "sphere_0", "plane_0": "cloth"}
+
+
+def test_a_moving_mesh_is_animated_in_replay_usd_and_foxglove(repo, tmp_path):
+    """The table of scenes/table.json turning about its column: its pose per frame reaches each stage."""
+    import json
+
+    from schemas.scene import load_scene
+    from tests.pipeline.test_replay import Recording, replay
+    raw = json.loads((repo / "scenes" / "table.json").read_text())
+    raw["mesh"][0]["file"] = str(repo / "scenes" / "models" / "table.obj")
+    raw["mesh"][0]["motion"] = {"keyframes": [{"t": 0.0}, {"t": 0.1, "rotation": [0, 30, 0]}]}
+    raw["cloth"].update(num_width_points=6, num_height_points=6)
+    path = tmp_path / "turning.json"
+    path.write_text(json.dumps(raw))
+    scene, _ = load_scene(path)
+    with open(tmp_path / "turning.mcap", "wb") as stream:
+        run_to_log(scene, str(path), 10, LogWriter(stream))
+    log = open_log(tmp_path / "turning.mcap")
+    names, poses = log.collider_poses(9)
+    assert names == ["plane[0]", "mesh[0]"]
+    turned = pose_matrix(poses[1])
+    assert np.allclose(turned[:3, :3] @ [1, 0, 0], [np.cos(np.radians(30)), 0, -np.sin(np.radians(30))])
+    assert np.allclose(turned[:3, :3] @ [0.5, 0, 0.5] + turned[:3, 3], [0.5, 0, 0.5])  # about its own origin
+    assert replay(log.path, "--save", tmp_path / "turning.rrd")[0] == 0
+    frames, _, _ = Recording(tmp_path / "turning.rrd").temporal("/world/moving/mesh_0", "Transform3D:quaternion")
+    assert frames == list(range(10))
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom
+    export_log(log, "usd", tmp_path / "turning.usda", range(10), quiet=True)
+    stage = Usd.Stage.Open(str(tmp_path / "turning.usda"))  # held: a prim of a dropped stage is invalid
+    prim = stage.GetPrimAtPath("/World/Colliders/mesh_0")
+    (op,) = [o for o in UsdGeom.Xformable(prim).GetOrderedXformOps() if o.GetOpName() == "xformOp:transform:motion"]
+    assert op.GetTimeSamples() == list(map(float, range(10)))
