@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-AREAS = ["sim", "threads", "log", "replay", "render", "integrators", "sweep", "export"]
+AREAS = ["sim", "threads", "log", "replay", "render", "integrators", "sweep", "export", "meshes"]
 
 
 def machine() -> dict:

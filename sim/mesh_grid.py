@@ -23,7 +23,8 @@ CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query 
 class MeshCollider:
     """One mesh of the scene in world space, with its grid."""
     vertices: np.ndarray  # (V, 3) float64
-    triangles: np.ndarray  # (T, 3) int64
+    triangles: np.ndarray  # (T, 3) int64, in the file's order
+    sorted_triangles: np.ndarray  # (T, 3) the same in spatial_order: the rows of tri and of the grid's lists
     friction: float
     closed: bool  # every edge has two faces, wound alike: it has an inside
     tri: np.ndarray  # (T, TRI_COLUMNS)
@@ -161,9 +162,24 @@ def winding_number(vertices, triangles, point) -> float:
     return float(np.arctan2(det, den).sum() / (2.0 * np.pi))
 
 
+def spatial_order(vertices, triangles) -> np.ndarray:
+    """Triangles sorted along a Morton (z-order) curve of their centroids, so that the rows the cloth's
+    neighbouring masses read (the exact tests, the closest points) lie together in memory. On this shared
+    2-core machine its gain was within the noise; it costs a sort at build time."""
+    centroid = vertices[triangles].mean(axis=1)
+    lo, span = centroid.min(0), np.maximum(np.ptp(centroid, 0), 1e-300)
+    q = np.minimum((centroid - lo) / span * 1024, 1023).astype(np.uint64)
+    code = np.zeros(len(triangles), dtype=np.uint64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
+    return np.argsort(code, kind="stable")
+
+
 def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-    triangles = np.ascontiguousarray(triangles, dtype=np.int64)
+    given = np.ascontiguousarray(triangles, dtype=np.int64)
+    triangles = np.ascontiguousarray(given[spatial_order(vertices, given)])
     closed = is_closed(triangles)
     tri = triangle_table(vertices, triangles)
     normals = tri[:, 3:6]
@@ -196,8 +212,22 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
             centre = lo + (np.array([i, j, k]) + 0.5) * cell
             if abs(winding_number(vertices, triangles, centre)) > 0.5:
                 state[cells] = INSIDE
-    return MeshCollider(vertices, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
+    return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
                         lo, cell, dims, cell_start, cell_tris, state)
+
+
+def cell_planes(mesh: MeshCollider) -> np.ndarray:
+    """(E, 4) float32 unit normal and offset n . a of each cell entry's triangle, in cell order."""
+    normal = mesh.tri[:, 3:6]
+    offset = (normal * mesh.tri[:, 0:3]).sum(1)
+    return np.column_stack([normal, offset]).astype(np.float32)[mesh.cell_tris]
+
+
+def plane_margin(mesh: MeshCollider) -> float:
+    """A bound, with room to spare, on |float32 distance - exact distance| for points within a cell of the
+    mesh: each float32 term is off by 2^-24 of its size, the sizes bounded by the largest coordinate."""
+    reach = float(np.abs(mesh.vertices).max()) + 2.0 * mesh.cell
+    return 64.0 * 2.0 ** -24 * reach + 1e-12
 
 
 def mesh_args(meshes, num_masses: int) -> MeshArgs:
@@ -214,7 +244,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
     return MeshArgs(
         count=len(meshes),
         tri=cat([m.tri for m in meshes], (0, TRI_COLUMNS), np.float64),
-        tri_vertices=cat([m.triangles + vertex_offset[k] for k, m in enumerate(meshes)], (0, 3), np.int64),
+        tri_vertices=cat([m.sorted_triangles + vertex_offset[k] for k, m in enumerate(meshes)], (0, 3), np.int64),
         vertex_normals=cat([m.vertex_normals for m in meshes], (0, 3), np.float64),
         edge_normals=cat([m.edge_normals for m in meshes], (0, 9), np.float64),
         lo=cat([m.lo[None] for m in meshes], (0, 3), np.float64),
@@ -223,10 +253,13 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         cell_offset=np.ascontiguousarray(cell_offset[:-1], dtype=np.int64),
         cell_start=np.ascontiguousarray(np.concatenate(starts), dtype=np.int64),
         cell_tris=cat([m.cell_tris + tri_offset[k] for k, m in enumerate(meshes)], (0,), np.int64),
+        cell_planes=cat([cell_planes(m) for m in meshes], (0, 4), np.float32),
+        margin=np.array([plane_margin(m) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
         bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),
                    np.float64),
         friction=np.array([m.friction for m in meshes], dtype=np.float64),
         closed=np.array([m.closed for m in meshes], dtype=np.bool_),
         after=np.zeros((num_masses if meshes else 1, 3)),
+        clear=np.full((len(meshes), num_masses if meshes else 1, 4), -1.0),
         first=np.ones(1, dtype=np.bool_))

@@ -11,7 +11,11 @@ Per free mass, after the planes and spheres, for each mesh in the scene's order:
 - a closed mesh knows its inside by angle-weighted pseudo-normals (Baerentzen and Aanaes 2005): a mass in a
   grid cell that lies wholly inside, or, on the first pass, any mass inside, goes out to the nearest surface
   point.
-The grid (sim.mesh_grid) is built once; a cell lists the triangles whose bounding box overlaps it.
+The grid (sim.mesh_grid) is built once; a cell lists the triangles whose bounding box overlaps it, and a
+float32 copy of their planes in cell order rules most of them out before the exact float64 test. A query that
+finds nothing leaves, per mass and mesh, a ball (`clear`) about the mass in which no plane of its cell's
+triangles lies: while the paths stay inside it the next passes skip the query (most draped masses between two
+contacts). The ball is a fact about the static mesh, valid for every later pass; a moving mesh must drop it.
 """
 from typing import NamedTuple
 
@@ -41,58 +45,82 @@ class MeshArgs(NamedTuple):
     cell_offset: np.ndarray  # (M,) int64 first cell of the mesh in cell_start / cell_state
     cell_start: np.ndarray  # (C + 1,) int64 into cell_tris
     cell_tris: np.ndarray  # (E,) int64 global triangle indices
+    cell_planes: np.ndarray  # (E, 4) float32 the entries' planes (unit normal, offset n . a), in cell order
+    margin: np.ndarray  # (M,) how far a float32 plane distance can be from the exact one, and more
     cell_state: np.ndarray  # (C,) int8 OUTSIDE / INSIDE / OCCUPIED
     bounds: np.ndarray  # (M, 6) the mesh's box: min xyz, max xyz
     friction: np.ndarray  # (M,)
     closed: np.ndarray  # (M,) bool
     after: np.ndarray  # (N, 3) scratch: where the last pass left each mass
+    clear: np.ndarray  # (M, N, 4) scratch: a point and a radius about it within which the mass crosses nothing
     first: np.ndarray  # (1,) bool: the next pass is the first (after holds nothing yet)
 
 
 @njit(cache=True, inline="always")
-def _span(lo, h, n, a, b):
-    """Cells [first, last] of one axis that the interval between a and b touches, clipped to 0..n-1."""
-    first = (min(a, b) - lo) / h
-    last = (max(a, b) - lo) / h
+def _span(lo, inv_h, n, a, b):
+    """Cells [first, last] of one axis that the interval between a and b touches, clipped to 0..n-1 (a point
+    within rounding of a cell's face may fall either side: the triangles are binned with a margin)."""
+    first = (min(a, b) - lo) * inv_h
+    last = (max(a, b) - lo) * inv_h
     i0 = 0 if not first > 0.0 else (n if first >= n else int(first))
     i1 = -1 if not last >= 0.0 else (n - 1 if last >= n else int(last))
     return i0, i1
 
 
-@njit(cache=True)
-def first_crossing(args, m, s, x):
-    """The first triangle of mesh m the path s -> x crosses: (triangle, fraction of the path) or (-1, 2)."""
-    tri = args.tri
-    lo, h = args.lo[m], args.cell[m]
-    nx, ny, nz = args.dims[m, 0], args.dims[m, 1], args.dims[m, 2]
-    i0, i1 = _span(lo[0], h, nx, s[0], x[0])
-    j0, j1 = _span(lo[1], h, ny, s[1], x[1])
-    k0, k1 = _span(lo[2], h, nz, s[2], x[2])
+@njit(cache=True, inline="always")
+def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
+    """The first triangle of mesh m the path s -> x crosses: (triangle, fraction of the path, clearance) with
+    triangle -1 and fraction 2 for none. Where the path lies in one cell, clearance is how far x may move and
+    still cross no plane of that cell's triangles nor leave the cell; else -1. Coordinates come as scalars:
+    array views made per mass cost more than the test itself, and so does reading a field of MeshArgs (a
+    reference count taken and dropped): `g` is grid_arrays(args), read once a pass."""
+    tri, planes, cell_start, cell_tris, lo, cell, dims, cell_offset, margins = g
+    margin = margins[m]
+    inv_h = 1.0 / cell[m]
+    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
+    i0, i1 = _span(lo[m, 0], inv_h, nx, sx, xx)
+    j0, j1 = _span(lo[m, 1], inv_h, ny, sy, xy)
+    k0, k1 = _span(lo[m, 2], inv_h, nz, sz, xz)
     best, best_t = -1, 2.0
-    base = args.cell_offset[m]
+    base = cell_offset[m]
+    clearance = -1.0
+    if i0 == i1 and j0 == j1 and k0 == k1:
+        fx = (xx - lo[m, 0]) * inv_h - i0
+        fy = (xy - lo[m, 1]) * inv_h - j0
+        fz = (xz - lo[m, 2]) * inv_h - k0
+        clearance = min(fx, 1.0 - fx, fy, 1.0 - fy, fz, 1.0 - fz) * cell[m] - margin
     for k in range(k0, k1 + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 c = base + i + nx * (j + ny * k)
-                for e in range(args.cell_start[c], args.cell_start[c + 1]):
-                    t = args.cell_tris[e]
-                    d_now = (x[0] - tri[t, 0]) * tri[t, 3] + (x[1] - tri[t, 1]) * tri[t, 4] + (x[2] - tri[t, 2]) * tri[t, 5]
-                    d_last = (s[0] - tri[t, 0]) * tri[t, 3] + (s[1] - tri[t, 1]) * tri[t, 4] + (s[2] - tri[t, 2]) * tri[t, 5]
+                for e in range(cell_start[c], cell_start[c + 1]):
+                    # a float32 copy of the planes, in cell order, rules out most triangles reading memory in a
+                    # row; only one the path may cross (by more than its rounding) takes the exact test
+                    pn0, pn1, pn2, po = planes[e, 0], planes[e, 1], planes[e, 2], planes[e, 3]
+                    f_now = xx * pn0 + xy * pn1 + xz * pn2 - po
+                    f_last = sx * pn0 + sy * pn1 + sz * pn2 - po
+                    clearance = min(clearance, abs(f_now) - 2.0 * margin)
+                    if (f_now > margin and f_last > margin) or (f_now < -margin and f_last < -margin):
+                        continue
+                    t = cell_tris[e]
+                    ax, ay, az, nnx, nny, nnz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
+                    d_now = (xx - ax) * nnx + (xy - ay) * nny + (xz - az) * nnz
+                    d_last = (sx - ax) * nnx + (sy - ay) * nny + (sz - az) * nnz
                     if (d_now >= 0.0) == (d_last >= 0.0):
                         continue
                     f = d_last / (d_last - d_now)
                     if f >= best_t:
                         continue
-                    vx = s[0] + f * (x[0] - s[0]) - tri[t, 0]
-                    vy = s[1] + f * (x[1] - s[1]) - tri[t, 1]
-                    vz = s[2] + f * (x[2] - s[2]) - tri[t, 2]
+                    vx = sx + f * (xx - sx) - ax
+                    vy = sy + f * (xy - sy) - ay
+                    vz = sz + f * (xz - sz) - az
                     d20 = vx * tri[t, 6] + vy * tri[t, 7] + vz * tri[t, 8]
                     d21 = vx * tri[t, 9] + vy * tri[t, 10] + vz * tri[t, 11]
                     u = (tri[t, D11] * d20 - tri[t, D01] * d21) * tri[t, INV]
                     v = (tri[t, D00] * d21 - tri[t, D01] * d20) * tri[t, INV]
                     if u >= -BARY_EPS and v >= -BARY_EPS and u + v <= 1.0 + BARY_EPS:
                         best, best_t = t, f
-    return best, best_t
+    return best, best_t, clearance
 
 
 @njit(cache=True, inline="always")
@@ -202,65 +230,88 @@ def push_out(args, m, x, i, point, normal):
     return True
 
 
-@njit(cache=True)
-def _cell_state(args, m, p):
-    lo, h = args.lo[m], args.cell[m]
-    nx, ny, nz = args.dims[m, 0], args.dims[m, 1], args.dims[m, 2]
-    fi, fj, fk = (p[0] - lo[0]) / h, (p[1] - lo[1]) / h, (p[2] - lo[2]) / h
+@njit(cache=True, inline="always")
+def grid_arrays(args):
+    return (args.tri, args.cell_planes, args.cell_start, args.cell_tris, args.lo, args.cell, args.dims,
+            args.cell_offset, args.margin)
+
+
+@njit(cache=True, inline="always")
+def _cell_state(cell_state, g, m, px, py, pz):
+    _, _, _, _, lo, cell, dims, cell_offset, _ = g
+    h = cell[m]
+    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
+    fi, fj, fk = (px - lo[m, 0]) / h, (py - lo[m, 1]) / h, (pz - lo[m, 2]) / h
     if not (fi >= 0.0 and fi < nx and fj >= 0.0 and fj < ny and fk >= 0.0 and fk < nz):
         return OUTSIDE
-    return args.cell_state[args.cell_offset[m] + int(fi) + nx * (int(fj) + ny * int(fk))]
+    return cell_state[cell_offset[m] + int(fi) + nx * (int(fj) + ny * int(fk))]
 
 
-@njit(cache=True)
-def _overlaps(bounds, s, x, pad):
-    for c in range(3):
-        if max(s[c], x[c]) < bounds[c] - pad or min(s[c], x[c]) > bounds[3 + c] + pad:
-            return False
-    return True
+@njit(cache=True, inline="always")
+def _overlaps(b, m, sx, sy, sz, xx, xy, xz, pad):
+    """Whether the box of s and x comes within pad of mesh m's box b[m]."""
+    return not (max(sx, xx) < b[m, 0] - pad or min(sx, xx) > b[m, 3] + pad or
+                max(sy, xy) < b[m, 1] - pad or min(sy, xy) > b[m, 4] + pad or
+                max(sz, xz) < b[m, 2] - pad or min(sz, xz) > b[m, 5] + pad)
 
 
 @njit(cache=True, fastmath=False)
 def collide_meshes(x, x_last, pinned, args, contacts):
     """Every mesh on every free mass (see the module's docstring); contacts[i] = 1 where a mesh moved mass i."""
     first = args.first[0]
-    after = args.after
-    tri = args.tri
+    after, clear, bounds, closed, friction, cell_state = (args.after, args.clear, args.bounds, args.closed,
+                                                          args.friction, args.cell_state)
+    g = grid_arrays(args)
+    tri, cell = args.tri, args.cell
+    count = args.count
     point = np.empty(3)
     normal = np.empty(3)
-    s = np.empty(3)
     for i in range(x.shape[0]):
         if pinned[i]:
             continue
-        for m in range(args.count):
-            pad = args.cell[m]
-            near = _overlaps(args.bounds[m], x_last[i], x[i], pad) or (
-                not first and _overlaps(args.bounds[m], after[i], x[i], pad))
-            if not near:
+        for m in range(count):
+            pad = cell[m]
+            xx, xy, xz = x[i, 0], x[i, 1], x[i, 2]
+            sx, sy, sz = x_last[i, 0], x_last[i, 1], x_last[i, 2]
+            ax, ay, az = after[i, 0], after[i, 1], after[i, 2]
+            moved = not first and (ax != sx or ay != sy or az != sz)
+            if not (_overlaps(bounds, m, sx, sy, sz, xx, xy, xz, pad) or
+                    (moved and _overlaps(bounds, m, ax, ay, az, xx, xy, xz, pad))):
                 continue
-            s[:] = x_last[i]
-            if not first and (after[i, 0] != s[0] or after[i, 1] != s[1] or after[i, 2] != s[2]):
-                t, _ = first_crossing(args, m, after[i], s)
-                if t >= 0:  # the stretch limit pulled it through: it came from where the last pass left it
-                    s[:] = after[i]
-            keep = 1.0 - args.friction[m]
-            for _ in range(MAX_CROSSINGS):
-                t, _ = first_crossing(args, m, s, x[i])
+            cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
+            if not first and radius > 0.0:
+                # every point of the paths within `radius` of where a query found nothing near: no crossing
+                r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2, (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2,
+                         (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
+                if r2 < radius * radius:
+                    if closed[m] and _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE:
+                        if push_out(args, m, x, i, point, normal):
+                            contacts[i] = 1
+                    continue
+            clear[m, i, 3] = -1.0
+            if moved and first_crossing(g, m, ax, ay, az, sx, sy, sz)[0] >= 0:
+                sx, sy, sz = ax, ay, az  # the stretch limit pulled it through: it came from where the pass left it
+            keep = 1.0 - friction[m]
+            for crossing in range(MAX_CROSSINGS):
+                t, _, room = first_crossing(g, m, sx, sy, sz, xx, xy, xz)
                 if t < 0:
+                    if crossing == 0 and room > 0.0:
+                        clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
                     break
-                d_now = (x[i, 0] - tri[t, 0]) * tri[t, 3] + (x[i, 1] - tri[t, 1]) * tri[t, 4] + (x[i, 2] - tri[t, 2]) * tri[t, 5]
-                d_last = (s[0] - tri[t, 0]) * tri[t, 3] + (s[1] - tri[t, 1]) * tri[t, 4] + (s[2] - tri[t, 2]) * tri[t, 5]
+                px, py, pz, nx, ny, nz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
+                d_now = (xx - px) * nx + (xy - py) * ny + (xz - pz) * nz
+                d_last = (sx - px) * nx + (sy - py) * ny + (sz - pz) * nz
                 side = 1.0 if d_last >= 0.0 else -1.0
-                for c in range(3):
-                    nc = tri[t, 3 + c]
-                    target = x[i, c] - d_now * nc + side * SURFACE_OFFSET * nc
-                    x[i, c] = s[c] + keep * (target - s[c])
+                xx = sx + keep * (xx - d_now * nx + side * SURFACE_OFFSET * nx - sx)
+                xy = sy + keep * (xy - d_now * ny + side * SURFACE_OFFSET * ny - sy)
+                xz = sz + keep * (xz - d_now * nz + side * SURFACE_OFFSET * nz - sz)
                 contacts[i] = 1
             else:
-                if first_crossing(args, m, s, x[i])[0] >= 0:
-                    x[i, :] = s  # a fold it cannot be placed in: it stays on its side
-            if args.closed[m]:
-                state = _cell_state(args, m, x[i])
+                if first_crossing(g, m, sx, sy, sz, xx, xy, xz)[0] >= 0:
+                    xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
+            x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
+            if closed[m]:
+                state = _cell_state(cell_state, g, m, xx, xy, xz)
                 if state == INSIDE or (first and state == OCCUPIED):
                     if push_out(args, m, x, i, point, normal):
                         contacts[i] = 1

@@ -167,5 +167,5 @@ def predicted_limit(scene: dict) -> float:
     """The fewest stable verlet substeps per frame that sim.stability predicts for a scene."""
     from sim import build_model
     from sim.stability import critical_step
-    model = build_model(scene, 1)
+    model = build_model({**scene, "mesh": []}, 1)  # the springs alone set the critical step
     return 1.0 / model.frames_per_sec / critical_step(model)

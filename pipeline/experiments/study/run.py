@@ -76,7 +76,8 @@ def reference_substeps(args, cases: list, known: dict, substeps: list) -> int:
     finest = max(USER_REFERENCE_SUBSTEPS, 2 * max(substeps))
     for case in cases:
         scene, overrides = known[case]
-        model = build_model(load_scene(scene, overrides + COMPARISON)[0], 1)
+        loaded = load_scene(scene, overrides + COMPARISON)[0]
+        model = build_model({**loaded, "mesh": []}, 1)  # the springs alone set the critical step
         finest = max(finest, math.ceil(4 / model.frames_per_sec / critical_step(model)))
     return finest
 
