@@ -191,3 +191,32 @@ def test_every_export_holds_the_meshes(mesh_log, tmp_path, fmt):
         points = np.array([(p.x, p.y, p.z) for p in triangles.points])
         assert len(points) == 3 * table.num_triangles
         np.testing.assert_allclose(points, table.vertices[table.triangles.ravel()], atol=1e-6)
+
+
+@pytest.mark.slow
+def test_clothsim_compare_finds_the_two_triangle_floor_equal_to_the_plane(tmp_path, run_cli):
+    trimesh.Trimesh(QUAD * [4, 1, 4], [[0, 3, 2], [0, 2, 1]], process=False).export(tmp_path / "floor.stl")
+    scene = json.loads((REPO / "scenes" / "plane.json").read_text())
+    friction = scene.pop("plane")["friction"]
+    scene["mesh"] = [{"file": "floor.stl", "friction": friction}]
+    (tmp_path / "floor.json").write_text(json.dumps(scene))
+    small = [a for o in ["cloth.num_width_points=16", "cloth.num_height_points=16"] for a in ("--set", o)]
+    for name, source in (("plane", "plane"), ("floor", str(tmp_path / "floor.json"))):
+        result = run_cli("simulate", source, "--duration", "3", "--out", str(tmp_path / f"{name}.mcap"), "--quiet",
+                         *small)
+        assert result.returncode == 0, result.stderr
+    result = run_cli("compare", str(tmp_path / "plane.mcap"), str(tmp_path / "floor.mcap"), "--tolerance", "1e-5",
+                     "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "mesh" in result.stdout and "plane" in result.stdout  # it names the scene keys that differ
+
+
+def test_a_sweep_varies_a_mesh_key_and_ships_the_mesh_to_its_workers(tmp_path, run_cli):
+    result = run_cli("sweep", "table", "--vary", "mesh[0].scale=0.9,1.1", "--frames", "30", "--frame", "29",
+                     *[a for o in SMALL for a in ("--set", o)], "--no-render", "--workers", "2", "--out",
+                     str(tmp_path), "--quiet")
+    assert result.returncode == 0, result.stderr
+    logs = sorted((tmp_path / "logs").glob("*.mcap"))
+    assert len(logs) == 2
+    tops = [open_log(p).colliders[1].vertices[:, 1].max() for p in logs]  # the table's top, scaled
+    assert sorted(tops) == pytest.approx([0.55 * 0.9, 0.55 * 1.1], abs=1e-6)
