@@ -10,22 +10,25 @@ import time
 import numpy as np
 
 from bench.turns import side_by_side
+from schemas.meshes import scene_meshes
 from schemas.scene import load_scene
 from sim import Simulator, build_model
 from sim.kernels.wind import wind_forces
 
 WIND = 'simulation.wind={"velocity": [0, 0, 8], "drag": 0.6, "gust": {"amplitude": 0.5, "period": 1.5, "seed": 7}}'
 MOVE = '{"keyframes": [{"t": 0}, {"t": 10, "offset": [1.0, 0.2, 0.0], "rotation": [0, 0, -90]}]}'
+TURN = '{"keyframes": [{"t": 0}, {"t": 10, "rotation": [0, 360, 0]}]}'
 CASES = {  # name -> (base scene, overrides of the plain twin, overrides of the featured one)
     "wind": ("pinned2", [], [WIND]),
     "moving sphere": ("sphere", [], [f"sphere.motion={MOVE}"]),
     "moving plane": ("plane", [], [f"plane.motion={MOVE}"]),
+    "moving mesh": ("table", [], [f'mesh[0].motion={TURN}']),  # issue 22's table, turning about its column
 }
 
 
 def _simulator(name: str, overrides: list) -> Simulator:
     scene, _ = load_scene(name, overrides)
-    simulator = Simulator(build_model(scene), "verlet", parallel=False)
+    simulator = Simulator(build_model(scene, None, scene_meshes(scene)), "verlet", parallel=False)
     simulator.warm_up()
     return simulator
 
