@@ -160,3 +160,18 @@ def test_a_moving_mesh_is_animated_in_replay_usd_and_foxglove(repo, tmp_path):
     prim = stage.GetPrimAtPath("/World/Colliders/mesh_0")
     (op,) = [o for o in UsdGeom.Xformable(prim).GetOrderedXformOps() if o.GetOpName() == "xformOp:transform:motion"]
     assert op.GetTimeSamples() == list(map(float, range(10)))
+
+
+def test_still_motion_and_no_drag_compare_equal_to_none_at_tolerance_0(tmp_path, run_cli):
+    """`clothsim compare --tolerance 0`: the sphere scene with a still motion on its sphere, a still pin path
+    and a wind of drag 0 is the sphere scene, frame for frame."""
+    still = '{"keyframes": [{"t": 0, "offset": [0, 0, 0], "rotation": [0, 0, 0]}, {"t": 2}]}'
+    small = ["cloth.num_width_points=12", "cloth.num_height_points=12", "cloth.pinned=[[0,0]]"]
+    moving = small + [f"sphere.motion={still}", f'cloth.pin_motion=[{still}]',
+                      'simulation.wind={"velocity": [0, 0, 5], "drag": 0}']
+    for name, overrides in (("none", small), ("zero", moving)):
+        result = run_cli("simulate", "sphere", "--frames", "60", "--out", str(tmp_path / f"{name}.mcap"),
+                         *[a for o in overrides for a in ("--set", o)])
+        assert result.returncode == 0, result.stderr
+    result = run_cli("compare", str(tmp_path / "none.mcap"), str(tmp_path / "zero.mcap"), "--tolerance", "0")
+    assert result.returncode == 0, result.stdout + result.stderr
