@@ -76,7 +76,8 @@ class LiveView:
         if len(self._queue) == self._queue.maxlen:
             self.dropped += 1  # the oldest, which append pushes out
         self._queue.append((frame.index, frame.sim_time, np.array(frame.positions, dtype="<f4"),
-                            np.array(frame.normals, dtype="<f4"), dict(frame.stats)))
+                            np.array(frame.normals, dtype="<f4"), dict(frame.stats),
+                            getattr(frame, "collider_poses", None)))
         if len(self._queue) in (1, self._queue.maxlen // 2):  # the first to wait, or time to hurry the sender
             self._wake.set()
 
@@ -112,7 +113,8 @@ class LiveView:
             batch, stalled = first, 0.0
             while batch is not None:
                 sent_at = time.monotonic()
-                rerun_stream.send(rec, header, [LogFrame(*item[:4]) for item in batch], [item[4] for item in batch])
+                rerun_stream.send(rec, header, [LogFrame(*item[:4]) for item in batch], [item[4] for item in batch],
+                                  poses=_BatchPoses(header, batch))
                 self.sent += len(batch)
                 stalled = self._flush(rec, stalled)
                 self.busy_s += time.monotonic() - sent_at
@@ -179,3 +181,15 @@ class LiveView:
             raise ViewLost(f"the viewer took nothing for {stalled:.0f} s")
         return stalled
 
+
+class _BatchPoses:
+    """The moving colliders' poses of a batch of queued frames, as the log will hold them (frame.collider_poses),
+    for rerun_stream.send: the header read at the start knows none of the frames since."""
+
+    def __init__(self, header, batch: list):
+        self.scene = header.scene
+        self._poses = {item[0]: item[5] for item in batch}
+        self.colliders_move = any(p is not None for p in self._poses.values())
+
+    def collider_poses(self, index: int):
+        return self._poses.get(index)

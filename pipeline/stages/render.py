@@ -15,6 +15,8 @@ import numpy as np
 
 from pipeline.errors import EXIT_FAILURE, UserError
 from pipeline.progress import progress
+from pipeline.stages.collider_meshes import drawn_meshes
+from pipeline.stages.collider_motion import frame_poses
 from pipeline.stages.logs import malformed
 from pipeline.stages.render_settings import RenderOutputs, RenderSettings, check_uniforms
 from pipeline.stages.render_staging import RenderStaging
@@ -87,9 +89,18 @@ def _bounds(log, frames: range, first) -> tuple:
         if isinstance(frame, Exception):
             break
         lower, upper = np.minimum(lower, frame.positions.min(axis=0)), np.maximum(upper, frame.positions.max(axis=0))
-    for sphere in log.scene.get("sphere", []):
+    for i, sphere in enumerate(log.scene.get("sphere", [])):
         origin, radius = np.asarray(sphere["origin"], dtype=np.float64), float(sphere["radius"])
-        lower, upper = np.minimum(lower, origin - radius), np.maximum(upper, origin + radius)
+        # a moving sphere: everywhere it goes in the rendered frames
+        for pose in [np.identity(4)] + [frame_poses(log, k).get(f"sphere[{i}]", np.identity(4))
+                                        for k in (frames if log.colliders_move else ())]:
+            centre = pose[:3, :3] @ origin + pose[:3, 3]
+            lower, upper = np.minimum(lower, centre - radius), np.maximum(upper, centre + radius)
+    for mesh in (c for c in log.colliders if c.kind == "mesh"):  # where it starts (a moving one: and ends)
+        for pose in [np.identity(4)] + ([frame_poses(log, frames[-1]).get(mesh.name, np.identity(4))]
+                                        if log.colliders_move else []):
+            moved = mesh.vertices @ pose[:3, :3].T + pose[:3, 3]
+            lower, upper = np.minimum(lower, moved.min(axis=0)), np.maximum(upper, moved.max(axis=0))
     return lower, upper
 
 
@@ -117,7 +128,8 @@ def _renderer(log, settings: RenderSettings) -> Renderer:
                            log.topology.triangles, log.topology.uvs)
         renderer.set_objects([(s["origin"], s["radius"]) for s in log.scene.get("sphere", [])],
                              [(p["point"], p["normal"]) for p in log.scene.get("plane", [])],
-                             sphere_lat=settings.sphere_lat, sphere_lon=settings.sphere_lon)
+                             sphere_lat=settings.sphere_lat, sphere_lon=settings.sphere_lon,
+                             meshes=[(v, t, n) for _, v, t, n in drawn_meshes(log)])
     except ValueError as exc:
         renderer.release()
         raise UserError(f"--sphere-lat/--sphere-lon: {exc}") from None
@@ -142,10 +154,19 @@ def render_frames(log, settings: RenderSettings) -> Iterator[RenderedImage]:
             if isinstance(frame, Exception):
                 raise FramesUnreadable(index, frame)
             renderer.update_cloth(frame.positions, frame.normals)
+            if log.colliders_move:  # each moving collider where it is at this frame
+                _pose_colliders(renderer, log, index)
             for shader in settings.shaders:
                 yield RenderedImage(index, frame.sim_time, shader, renderer.draw(shader, camera, settings.shading))
     finally:
         renderer.release()
+
+
+def _pose_colliders(renderer, log, index: int) -> None:
+    poses = frame_poses(log, index)
+    renderer.pose_objects([poses.get(f"sphere[{i}]") for i in range(len(log.scene.get("sphere", [])))],
+                          [poses.get(f"plane[{i}]") for i in range(len(log.scene.get("plane", [])))],
+                          [poses.get(name) for name, *_ in drawn_meshes(log)])
 
 
 def render_log(log, settings: RenderSettings, outputs: RenderOutputs, quiet: bool = False) -> RenderReport:

@@ -39,8 +39,8 @@ def _sampled_positions(log, frames):
 
 def view_bounds(log, frames, cloth=()) -> tuple | None:
     """(lower, upper) of the cloth over a sample of `frames` (and the `cloth` positions given) and of the scene's
-    spheres and, for each plane, the point of it under the cloth; None when no sampled frame reads (the replay
-    then says why)."""
+    spheres and meshes and, for each plane, the point of it under the cloth; None when no sampled frame reads (the
+    replay then says why)."""
     lower, upper = np.full(3, np.inf), np.full(3, -np.inf)
     for positions in (*cloth, *_sampled_positions(log, frames)):
         lower, upper = np.minimum(lower, positions.min(axis=0)), np.maximum(upper, positions.max(axis=0))
@@ -49,6 +49,9 @@ def view_bounds(log, frames, cloth=()) -> tuple | None:
     for sphere in log.scene.get("sphere") or []:
         origin, radius = np.asarray(sphere["origin"], dtype=np.float64), float(sphere["radius"])
         lower, upper = np.minimum(lower, origin - radius), np.maximum(upper, origin + radius)
+    for collider in log.colliders:
+        if collider.kind == "mesh":
+            lower, upper = np.minimum(lower, collider.vertices.min(0)), np.maximum(upper, collider.vertices.max(0))
     centre = (lower + upper) / 2
     for plane in log.scene.get("plane") or []:
         n = np.asarray(plane["normal"], dtype=np.float64)

@@ -7,11 +7,16 @@ import json
 import numpy as np
 import rerun as rr
 
+from pipeline.stages.collider_meshes import drawn_meshes
+from pipeline.stages.collider_motion import moving_colliders
+from pipeline.stages.rerun_motion import log_moving_static, send_poses
+
 WORLD = "/world"
 CLOTH = "/world/cloth"
 PINNED = "/world/pinned"
 SPHERES = "/world/spheres"
 PLANES = "/world/planes"
+MESHES = "/world/meshes"  # one entity per mesh collider: /world/meshes/mesh_0, ...
 SCENE_DOCUMENT = "/scene"
 FRAME_TIMELINE, TIME_TIMELINE = "frame", "sim_time"
 
@@ -45,17 +50,40 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
                                          albedo_factor=CLOTH_COLOR), static=True)
     if len(topology.pinned):
         rec.log(PINNED, rr.Points3D.from_fields(radii=0.012, colors=PINNED_COLOR), static=True)
+    moving = set(moving_colliders(log.scene))  # drawn under /world/moving, each with a pose per frame
+    shapes = {}
     spheres = log.scene.get("sphere") or []
     if spheres:
         inset = collider_inset(log)
-        rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in spheres],
-                                         radii=[max(s["radius"] - inset, 0.5 * s["radius"]) for s in spheres],
-                                         colors=COLLIDER_COLOR, fill_mode="solid"), static=True)
+        for i, s in enumerate(spheres):
+            shapes[f"sphere[{i}]"] = rr.Ellipsoids3D(centers=[s["origin"]],
+                                                     radii=[max(s["radius"] - inset, 0.5 * s["radius"])],
+                                                     colors=COLLIDER_COLOR, fill_mode="solid")
+        still = [s for i, s in enumerate(spheres) if f"sphere[{i}]" not in moving]
+        if still:
+            rec.log(SPHERES, rr.Ellipsoids3D(centers=[s["origin"] for s in still],
+                                             radii=[max(s["radius"] - inset, 0.5 * s["radius"]) for s in still],
+                                             colors=COLLIDER_COLOR, fill_mode="solid"), static=True)
     planes = log.scene.get("plane") or []
     if planes:
-        vertices, normals, triangles = plane_quads(planes, cloth_center, collider_inset(log))
-        rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
-                                  albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+        for i, plane in enumerate(planes):
+            if f"plane[{i}]" in moving:
+                vertices, normals, triangles = plane_quads([plane], cloth_center, collider_inset(log))
+                shapes[f"plane[{i}]"] = rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals,
+                                                  triangle_indices=triangles, albedo_factor=(*COLLIDER_COLOR, 200))
+        still = [p for i, p in enumerate(planes) if f"plane[{i}]" not in moving]
+        if still:
+            vertices, normals, triangles = plane_quads(still, cloth_center, collider_inset(log))
+            rec.log(PLANES, rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
+                                      albedo_factor=(*COLLIDER_COLOR, 200)), static=True)
+    for name, vertices, triangles, normals in drawn_meshes(log):
+        mesh = rr.Mesh3D(vertex_positions=vertices, vertex_normals=normals, triangle_indices=triangles,
+                         albedo_factor=COLLIDER_COLOR)
+        if name in moving:
+            shapes[name] = mesh
+        else:
+            rec.log(mesh_entity(name), mesh, static=True)
+    log_moving_static(rec, log, shapes)
     for field, path in STAT_SERIES.items():
         rec.log(path, rr.SeriesLines(names=field.replace("_", " ")), static=True)
     log_document(rec, log)
@@ -64,6 +92,11 @@ def log_static(rec: rr.RecordingStream, log, cloth_center: np.ndarray) -> None:
 def log_document(rec: rr.RecordingStream, log) -> None:
     """The scene and solver as text; a live view sends it again once its log is finalised."""
     rec.log(SCENE_DOCUMENT, rr.TextDocument(scene_markdown(log), media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+def mesh_entity(name: str) -> str:
+    """mesh[0] -> /world/meshes/mesh_0"""
+    return f"{MESHES}/{name.replace('[', '_').rstrip(']')}"
 
 
 def collider_inset(log) -> float:
@@ -107,6 +140,7 @@ def scene_markdown(log) -> str:
     cloth, solver = log.scene["cloth"], log.solver
     colliders = [f"{len(log.scene.get(k) or [])} {k}{'s' if len(log.scene.get(k) or []) != 1 else ''}"
                  for k in ("sphere", "plane")]
+    colliders += [f"{c.name} `{c.file}` ({c.num_triangles} triangles)" for c in log.colliders if c.kind == "mesh"]
     lines = [f"# {log.path.name}", "",
              f"- source: `{log.source}`",
              f"- cloth: {log.topology.num_width_points} x {log.topology.num_height_points} masses, "
@@ -126,7 +160,8 @@ def scene_markdown(log) -> str:
     return "\n".join(lines) + "\n"
 
 
-def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: list, pinned: np.ndarray) -> None:
+def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: list, pinned: np.ndarray,
+                log=None) -> None:
     """One rerun chunk per entity for a batch of consecutive frames: far fewer calls than a log() per frame."""
     count = len(frames)
     indexes = [rr.TimeColumn(FRAME_TIMELINE, sequence=[f.frame for f in frames]),
@@ -140,3 +175,5 @@ def send_frames(rec: rr.RecordingStream, frames: list, stats: list, times_ns: li
             positions=np.concatenate([f.positions[pinned] for f in frames])).partition([len(pinned)] * count))
     for field, path in STAT_SERIES.items():
         rec.send_columns(path, indexes, rr.Scalars.columns(scalars=np.asarray([s[field] for s in stats], float)))
+    if log is not None:  # the moving colliders' poses
+        send_poses(rec, log, indexes, [f.frame for f in frames])

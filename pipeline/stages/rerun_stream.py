@@ -27,8 +27,11 @@ def begin(rec: rr.RecordingStream, sinks: list, log, bounds, name: str) -> None:
     log_static(rec, log, (np.asarray(bounds[0]) + bounds[1]) / 2)
 
 
-def send(rec: rr.RecordingStream, log, frames: list, stats: list, times_ns: list | None = None) -> None:
+def send(rec: rr.RecordingStream, log, frames: list, stats: list, times_ns: list | None = None,
+         poses=None) -> None:
     """A batch of consecutive frames (LogFrame-like: frame, positions, normals) and their stats dicts, at
-    `times_ns` (default: the log's frame clock)."""
+    `times_ns` (default: the log's frame clock). The moving colliders' poses come from `poses` (anything with
+    the LogReader's scene, colliders_move and collider_poses(frame)), by default the log itself."""
     times = times_ns if times_ns is not None else [frame_time_ns(f.frame, log.frames_per_sec) for f in frames]
-    send_frames(rec, frames, stats, times, np.asarray(log.topology.pinned, dtype=np.intp))
+    send_frames(rec, frames, stats, times, np.asarray(log.topology.pinned, dtype=np.intp),
+                log if poses is None else poses)

@@ -10,10 +10,11 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
 from schemas import messages
+from schemas.log import colliders
 from schemas.log.batch import MAX_BYTES, FrameBatch
-from schemas.log.format import (RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS, TOPIC_FRAME, TOPIC_SCENE,
-                                TOPIC_STATS, TOPIC_TOPOLOGY, TOPICS, WIRE_TOPICS, f32_bytes, frame_time_ns,
-                                u32_bytes)
+from schemas.log.format import (MOTION_TOPICS, POSES_KEY, RUN_METADATA, SCHEMA_VERSION, STATS_FIELDS,
+                                TOPIC_COLLIDERS, TOPIC_FRAME, TOPIC_POSES, TOPIC_SCENE, TOPIC_STATS, TOPIC_TOPOLOGY,
+                                TOPICS, WIRE_TOPICS, f32_bytes, f64_bytes, frame_time_ns, u32_bytes)
 
 # The mcap writer's default (ALL) adds an attachment index group even with no attachment, which checkers such
 # as `pymcap-cli doctor` reject as a summary offset pointing at a missing group: name what a log holds.
@@ -55,6 +56,16 @@ class LogWriter:
         self.frames_per_sec = None
         self.closed = False
 
+    def _motion_channel(self, topic):
+        """The channel of a topic only a moving scene has, made on its first message: a still scene's log
+        holds no trace of it."""
+        if topic not in self._channels:
+            name = MOTION_TOPICS[topic].DESCRIPTOR.full_name
+            schema = self._mcap.register_schema(name=name, encoding="protobuf", data=messages.DESCRIPTOR_SET)
+            self._channels[topic] = self._mcap.register_channel(topic=topic, message_encoding="protobuf",
+                                                                schema_id=schema)
+            self._sequence[topic] = 0
+
     def _add(self, topic, message, log_time):
         self._add_data(topic, message.SerializeToString(deterministic=True), log_time)  # same run, same bytes
 
@@ -64,7 +75,8 @@ class LogWriter:
         self._sequence[topic] += 1
 
     def write_header(self, scene: dict, solver: dict, source: str, versions: dict,
-                     num_width_points: int, num_height_points: int, triangles, uvs, pinned) -> None:
+                     num_width_points: int, num_height_points: int, triangles, uvs, pinned, meshes=()) -> None:
+        """meshes: (world-space vertices, triangles, closed) of each of the scene's `mesh` entries, in order."""
         self.frames_per_sec = float(scene["simulation"]["frames_per_sec"])
         self._add(TOPIC_SCENE, WIRE_TOPICS[TOPIC_SCENE](
             scene_json=json.dumps(scene, sort_keys=True), solver_json=json.dumps(solver, sort_keys=True),
@@ -75,6 +87,7 @@ class LogWriter:
             num_width_points=num_width_points, num_height_points=num_height_points,
             triangles=u32_bytes(triangles), uvs=f32_bytes(uvs, 2), pinned=u32_bytes(pinned),
             num_vertices=num_width_points * num_height_points, num_triangles=triangles.shape[0]), 0)
+        self._add_data(TOPIC_COLLIDERS, colliders.encode(colliders.from_scene(scene, meshes)), 0)
         self._mcap.flush()  # the header gets a chunk of its own, so even a run killed at once leaves it readable
         self._stream.flush()  # and it reaches the file at once, for a live view or a follower to read it back
 
@@ -98,6 +111,11 @@ class LogWriter:
         self._add_data(TOPIC_FRAME, message, t)
         self._add(TOPIC_STATS, WIRE_TOPICS[TOPIC_STATS](frame=frame, sim_time=sim_time,
                                                         **{k: stats[k] for k in STATS_FIELDS}), t)
+        if stats.get(POSES_KEY) is not None:
+            names, poses = stats[POSES_KEY]
+            self._motion_channel(TOPIC_POSES)
+            self._add(TOPIC_POSES, WIRE_TOPICS[TOPIC_POSES](frame=frame, sim_time=sim_time, colliders=list(names),
+                                                            poses=f64_bytes(poses, 12)), t)
         self.frames_written += 1
 
     def close(self, status: str = "complete", reason: str = "", warm_up_s: float | None = None) -> None:

@@ -13,9 +13,10 @@ REFERENCE_NAMES = ["pinned2", "pinned4", "plane", "selfCollision", "sphere"]
 
 
 def test_builtin_scenes_are_the_reference_files_byte_for_byte(reference_data, repo):
-    """Against the SHA-256 of the reference's own files, committed in tests/reference (see its README)."""
+    """Against the SHA-256 of the reference's own files, committed in tests/reference (see its README); clothsim's
+    own demos stand beside them."""
     import hashlib
-    assert builtin_scene_names() == sorted(REFERENCE_NAMES)
+    assert builtin_scene_names() == sorted(REFERENCE_NAMES + ["table", "flag", "rollingSphere", "tablecloth"])
     expected = dict(line.split()[::-1] for line in (reference_data / "scenes.sha256").read_text().splitlines())
     assert sorted(expected) == [f"{name}.json" for name in sorted(REFERENCE_NAMES)]
     for name in REFERENCE_NAMES:
