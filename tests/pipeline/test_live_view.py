@@ -241,33 +241,41 @@ def test_replay_follow_of_a_side_log_goes_on_after_it_is_renamed_over_its_target
     assert frames_of(Recording(tmp_path / "follow.rrd"))[0] == list(range(3000))
 
 
-class BlackHole:
-    """A TCP port that accepts connections and never reads or answers: the slowest viewer there is."""
+FROZEN_VIEWER_RUN = r"""
+import json, socket, sys, threading
+from pathlib import Path
+from pipeline.stages.live_view import LiveView
+from pipeline.stages.simulate import run_to_log
+from schemas.log import LogWriter, open_log
+from schemas.scene import load_scene, resize_overrides
 
-    def __init__(self):
-        self.server = socket.create_server(("127.0.0.1", 0))
-        self.port, self.clients = self.server.getsockname()[1], []
-        import threading
-        threading.Thread(target=self._accept, daemon=True).start()
+# A TCP port that accepts connections and never reads or answers: the slowest viewer there is.
+server = socket.create_server(("127.0.0.1", 0))
+clients = []
+threading.Thread(target=lambda: [clients.append(server.accept()[0]) for _ in iter(int, 1)], daemon=True).start()
+path = Path(sys.argv[1])
+scene = load_scene("pinned2", [*resize_overrides("pinned2", 6), "simulation.self_collision=false"])[0]
+lines = []
+view = LiveView([f"rerun+http://127.0.0.1:{server.getsockname()[1]}/proxy"], warn=lines.append, stall_s=2.0)
+view.start(path, "l", 36)
+with open(path, "wb") as stream:  # every on_frame returned although the viewer took nothing
+    result = run_to_log(scene, "test", 400, LogWriter(stream), on_frame=view.on_frame)
+view.close(path)
+print(json.dumps({"written": result.frames_written, "logged": open_log(path).frame_count, "lines": lines,
+                  "lost": view.lost, "dropped": view.dropped, "sent": view.sent}), flush=True)
+sys.stdout.flush()
+import os; os._exit(0)  # rerun waits forever on a recording whose viewer never reads, as simulate's exit does
+"""
 
-    def _accept(self):
-        while True:
-            try:
-                self.clients.append(self.server.accept()[0])
-            except OSError:
-                return
 
-
-def test_a_viewer_that_takes_nothing_never_holds_the_solver_and_is_given_up(tmp_path, pinned_grid):
-    from pipeline.stages.live_view import LiveView
-    from pipeline.stages.simulate import run_to_log
-
-    hole, lines = BlackHole(), []
-    view = LiveView([f"rerun+http://127.0.0.1:{hole.port}/proxy"], warn=lines.append, stall_s=2.0)
-    view.start(tmp_path / "l.mcap", "l", 36)
-    with open(tmp_path / "l.mcap", "wb") as stream:  # every on_frame returned although the viewer took nothing
-        result = run_to_log(pinned_grid(6, 5000), "test", 400, LogWriter(stream), on_frame=view.on_frame)
-    view.close(tmp_path / "l.mcap")
-    assert result.frames_written == 400 and open_log(tmp_path / "l.mcap").frame_count == 400
-    assert len(lines) == 1 and "live view lost" in lines[0] and view.lost is not None
-    assert view.dropped > 0 or view.sent < 400  # frames left the view, never the log
+def test_a_viewer_that_takes_nothing_never_holds_the_solver_and_is_given_up(tmp_path):
+    """In a process of its own: the recording left waiting on the frozen viewer would hold up every later
+    recording made in the same process (a test worker's)."""
+    import json
+    run = subprocess.run([sys.executable, "-c", FROZEN_VIEWER_RUN, str(tmp_path / "l.mcap")], cwd=REPO,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    outcome = json.loads(run.stdout.strip().splitlines()[-1])
+    assert outcome["written"] == 400 and outcome["logged"] == 400
+    assert len(outcome["lines"]) == 1 and "live view lost" in outcome["lines"][0] and outcome["lost"] is not None
+    assert outcome["dropped"] > 0 or outcome["sent"] < 400  # frames left the view, never the log
