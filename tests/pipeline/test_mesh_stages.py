@@ -220,3 +220,24 @@ def test_a_sweep_varies_a_mesh_key_and_ships_the_mesh_to_its_workers(tmp_path, r
     assert len(logs) == 2
     tops = [open_log(p).colliders[1].vertices[:, 1].max() for p in logs]  # the table's top, scaled
     assert sorted(tops) == pytest.approx([0.55 * 0.9, 0.55 * 1.1], abs=1e-6)
+
+
+def test_a_usd_mesh_loads_with_its_world_transform_and_polygons_as_triangles(tmp_path):
+    pytest.importorskip("pxr", reason="usd-core, the usd extra")
+    from pxr import Gf, Usd, UsdGeom
+
+    from schemas.scene import SceneError, load_scene
+    stage = Usd.Stage.CreateNew(str(tmp_path / "quad.usda"))
+    UsdGeom.Xform.Define(stage, "/Root").AddTranslateOp().Set(Gf.Vec3d(0.0, 0.25, 0.0))
+    quad = UsdGeom.Mesh.Define(stage, "/Root/Quad")
+    quad.CreatePointsAttr([tuple(p) for p in QUAD])
+    quad.CreateFaceVertexCountsAttr([4])
+    quad.CreateFaceVertexIndicesAttr([0, 3, 2, 1])
+    stage.Save()
+    scene, _ = load_scene(write_scene(tmp_path, [{"file": "quad.usda", "friction": 0.2, "origin": [0.5, 0, 0.5]}]))
+    from schemas.meshes import scene_meshes
+    (vertices, triangles), = scene_meshes(scene)
+    np.testing.assert_allclose(vertices, QUAD + [0.5, 0.25, 0.5])  # the prim's translate, then the origin
+    assert triangles.tolist() == [[0, 3, 2], [0, 2, 1]]  # the quad as a fan
+    with pytest.raises(SceneError, match=r"mesh\[0\]: Additional properties are not allowed \('colour'"):
+        load_scene(write_scene(tmp_path, [{"file": "quad.usda", "friction": 0.2, "colour": "red"}]))
