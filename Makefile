@@ -30,7 +30,7 @@ help:
 	@echo "make replay SCENE=sphere         $(OUT)/rrd/SCENE.rrd"
 	@echo "make render SCENE=sphere SHADER=mirror [SIZE=800x600] [RENDER_FRAMES=0:90:3]   PNGs + MP4 from the log"
 	@echo "make sheet SCENE=sphere        every shader side by side, last frame"
-	@echo "make bench [scale]  benchmarks (scale: 32²..512², self-collision on/off, against one thread and the previous commit)"
+	@echo "make bench [scale]  benchmarks; scale: 32²..512², self-collision on/off, vs one thread and vs 950c23e"
 	@echo "make chart / make golden / make proto"
 
 # --- set-up ---------------------------------------------------------------------------------------------
