@@ -1,6 +1,7 @@
 """`clothsim simulate SCENE`: run a scene and stream every frame to an MCAP log (pipeline.stages.simulate)."""
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -172,4 +173,9 @@ def run(args) -> int:
     print(f"{target.result_path or target.writing}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
           f"({rtf:.2f}x real time{picked}{log_share}, after {result.warm_up_s:.2f} s loading the kernels), "
           f"{target.size_bytes / 1e6:.2f} MB")
-    return EXIT_CODES.get(result.status, 0)
+    code = EXIT_CODES.get(result.status, 0)
+    if view is not None and view.stuck:  # rerun would wait at exit for the viewer that takes nothing: leave now
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code

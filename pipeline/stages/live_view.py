@@ -32,8 +32,17 @@ CLOSE_S = 10.0  # at the end, how long the frames still queued may take to go
 SPAWN_WAIT_S = 10.0
 
 
+# Recordings whose viewer took nothing: rerun's drop of one waits for that viewer for ever (and blocks every new
+# recording meanwhile), so they are kept here, never dropped; a command that made one leaves with os._exit.
+_ABANDONED = []
+
+
 class ViewLost(Exception):
-    """The viewer is gone: the message says why, in one line."""
+    """The viewer is gone: the message says why, in one line. stalled: it is there but takes nothing."""
+
+    def __init__(self, message: str, stalled: bool = False):
+        super().__init__(message)
+        self.stalled = stalled
 
 
 class LiveView:
@@ -46,6 +55,7 @@ class LiveView:
         self.busy_s = 0.0  # the sender's time in rerun's calls
         self.cpu_s = 0.0  # the sender thread's CPU time, rerun's encoding included (for the bench)
         self.lost: str | None = None
+        self.stuck = False  # rerun still holds on to a viewer that takes nothing: the process cannot exit normally
         self._queue: deque | None = None
         self._wake, self._closing = threading.Event(), threading.Event()
         self._thread: threading.Thread | None = None
@@ -58,6 +68,7 @@ class LiveView:
 
         from pipeline.stages.rerun_stream import new_recording
         rec = new_recording()
+        self._rec = rec  # never dropped on the sender's thread (see _ABANDONED)
         if self.spawn:
             spawn_viewer(rec)
         for url in self.urls:
@@ -88,7 +99,8 @@ class LiveView:
         self._closing.set()
         self._wake.set()
         self._thread.join(CLOSE_S + self.stall_s)
-        if self._thread.is_alive() and self.lost is None:
+        if self._thread.is_alive():
+            self.stuck = True
             self._lose("the viewer did not take the last frames in time")
 
     def _lose(self, reason: str) -> None:
@@ -121,6 +133,9 @@ class LiveView:
                 log_document(rec, open_log(self._final))
             self._flush(rec, 0.0, CLOSE_S)
         except ViewLost as exc:
+            if exc.stalled:
+                self.stuck = True
+                _ABANDONED.append(rec)
             self._lose(str(exc))
         except Exception as exc:  # whatever breaks the view must not break the run
             self._lose(f"{exc.__class__.__name__}: {(str(exc).splitlines() or [''])[0]}")
@@ -176,6 +191,6 @@ class LiveView:
                 raise ViewLost(f"the viewer went away ({line})") from None
         stalled += time.monotonic() - started
         if stalled >= self.stall_s:
-            raise ViewLost(f"the viewer took nothing for {stalled:.0f} s")
+            raise ViewLost(f"the viewer took nothing for {stalled:.0f} s", stalled=True)
         return stalled
 

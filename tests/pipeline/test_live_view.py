@@ -257,6 +257,12 @@ class BlackHole:
             except OSError:
                 return
 
+    def close(self):
+        """Rerun's client then sees the connection end and lets go of the recording."""
+        self.server.close()
+        for client in self.clients:
+            client.close()
+
 
 def test_a_viewer_that_takes_nothing_never_holds_the_solver_and_is_given_up(tmp_path, pinned_grid):
     from pipeline.stages.live_view import LiveView
@@ -268,6 +274,20 @@ def test_a_viewer_that_takes_nothing_never_holds_the_solver_and_is_given_up(tmp_
     with open(tmp_path / "l.mcap", "wb") as stream:  # every on_frame returned although the viewer took nothing
         result = run_to_log(pinned_grid(6, 5000), "test", 400, LogWriter(stream), on_frame=view.on_frame)
     view.close(tmp_path / "l.mcap")
+    hole.close()
     assert result.frames_written == 400 and open_log(tmp_path / "l.mcap").frame_count == 400
     assert len(lines) == 1 and "live view lost" in lines[0] and view.lost is not None
     assert view.dropped > 0 or view.sent < 400  # frames left the view, never the log
+    assert view.stuck  # the command leaves with os._exit: rerun would wait for this viewer at exit
+
+
+def test_after_a_viewer_that_took_nothing_a_recording_still_starts(tmp_path):
+    """The abandoned recording of the test above must not block the next one in this process (a replay)."""
+    import rerun as rr
+
+    from pipeline.stages.rerun_stream import new_recording
+    rec = new_recording()
+    rec.set_sinks(rr.FileSink(tmp_path / "x.rrd"))
+    rec.log("/x", rr.Points3D([[0.0, 0.0, 0.0]]))
+    rec.flush(timeout_sec=10)
+    assert (tmp_path / "x.rrd").stat().st_size > 0
