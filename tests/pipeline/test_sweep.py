@@ -212,12 +212,11 @@ def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path, repo):
                "--out", str(tmp_path), "--quiet"]
     process = subprocess.Popen(command, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        # the one-substep variant finishes in a second while the 5000-substep one runs on (about 45 s on a
-        # quiet machine): wait for the quick log, not for a clock; a sweep that ends first fails below
-        while not list((tmp_path / "logs").glob("*steps=1.mcap")) and process.poll() is None:
-            time.sleep(0.2)
+        deadline = time.monotonic() + 60
+        while not list((tmp_path / "logs").glob("*steps=1.mcap")) and time.monotonic() < deadline:
+            time.sleep(0.2)  # the one-substep variant finishes first; the other runs on
         process.send_signal(signal.SIGINT)
-        out, err = process.communicate(timeout=300)  # a hang guard only
+        out, err = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
