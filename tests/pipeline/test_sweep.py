@@ -210,7 +210,10 @@ def test_ctrl_c_stops_the_sweep_and_keeps_finished_logs(tmp_path, repo):
     command = [sys.executable, "-m", "pipeline", "sweep", "pinned2", *SMALL, "--set", "cloth.ks=500",
                "--vary", "simulation.simulation_steps=1,5000", "--frame", "299", "--workers", "2", "--no-render",
                "--out", str(tmp_path), "--quiet"]
-    process = subprocess.Popen(command, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT back to its default in the child: a pytest worker may carry an ignored SIGINT, which children
+    # inherit (this test failed only in full runs, with exit 0: the sweep never saw the Ctrl-C)
+    process = subprocess.Popen(command, cwd=repo, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 60
         while not list((tmp_path / "logs").glob("*steps=1.mcap")) and time.monotonic() < deadline:
