@@ -31,7 +31,9 @@ PROMISED = ["out/logs/pinned2.mcap", "out/logs/pinned2.rrd", "out/renders/pinned
             "out/logs/sphere.usdc", "out/logs/sphere_obj/frame_00080.obj", "out/logs/sphere.foxglove.mcap",
             "out/diff.png", "out/sweeps/pinned2/sheet.png", "out/sweeps/pinned2/results.csv",
             "out/study/mine/results.csv", "out/study/mine/error_vs_cost.png", "out/logs/plane.rrd",
-            "out/renders/plane/texture.mp4", "out/sheets/plane.png"]
+            "out/renders/plane/texture.mp4", "out/sheets/plane.png", "out/logs/table.mcap",
+            "out/renders/table/texture/frame_00090.png", "out/logs/big_table.mcap", "out/logs/flag.mcap",
+            "out/sweeps/flag/sheet.png", "out/sweeps/flag/results.csv"]
 
 
 def readme_blocks(text: str) -> list:
@@ -111,5 +113,7 @@ def test_the_readme_runs_top_to_bottom_from_a_fresh_copy(tmp_path):
     missing = [p for p in PROMISED if not (copy / p).is_file()]
     assert not missing, missing
     assert [reason for _, reason in skipped] == ["opens a viewer window", "opens a viewer window",
-                                                 "the same targets as above for all five scenes: a minute or two",
+                                                 "needs a viewer listening", "opens a viewer window",
+                                                 "needs a viewer listening",
+                                                 "the same targets as above for all nine scenes: a few minutes",
                                                  "needs Blender"], skipped
