@@ -238,7 +238,8 @@ def test_replay_follow_of_a_side_log_goes_on_after_it_is_renamed_over_its_target
     code, out, err = finished(follow)
     assert code == 0, err
     assert "3000 frames replayed" in out and not side.exists()
-    assert frames_of(Recording(tmp_path / "follow.rrd"))[0] == list(range(3000))
+    assert sorted(frames_of(Recording(tmp_path / "follow.rrd"))[0]) == list(range(3000))  # each once (rerun may
+    # write its chunks of a long stream out of frame order)
 
 
 class BlackHole:

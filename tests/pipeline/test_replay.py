@@ -50,11 +50,13 @@ class Recording:
         return {entity for entity, *_ in self.chunks if not entity.startswith("/__")}
 
     def static(self, entity: str) -> dict:
-        """component -> its one static value"""
+        """component -> its static value: the last one logged, as rerun keeps it (a follow logs the scene text
+        again once the log is finalised, and rerun may put both rows in one chunk)"""
         found = {}
         for e, static, _, batch in self.chunks:
             if e == entity and static:
-                found.update({name: batch.column(name)[0] for name in batch.schema.names if ":" in name})
+                found.update({name: batch.column(name)[batch.num_rows - 1] for name in batch.schema.names
+                              if ":" in name})
         return found
 
     def temporal(self, entity: str, component: str):
