@@ -46,11 +46,12 @@ def is_closed(triangles: np.ndarray) -> bool:
     """Every directed edge once and its reverse once: a closed, consistently wound surface."""
     directed = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     n = int(triangles.max()) + 1
-    keys = directed[:, 0] * n + directed[:, 1]
-    if np.unique(keys).size != keys.size:
+    keys = np.sort(directed[:, 0] * n + directed[:, 1])  # sorted, not np.unique: 5x faster at 300k triangles
+    if (keys[1:] == keys[:-1]).any():
         return False
     reverse = directed[:, 1] * n + directed[:, 0]
-    return bool(np.isin(reverse, keys, assume_unique=True).all())
+    found = np.minimum(np.searchsorted(keys, reverse), keys.size - 1)
+    return bool((keys[found] == reverse).all())
 
 
 def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -68,18 +69,25 @@ def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 def pseudo_normals(vertices, triangles, normals):
     """Angle-weighted vertex normals and per-triangle edge normals (the sum of the two faces')."""
-    vertex = np.zeros_like(vertices)
+    n = vertices.shape[0]
+    weighted = []
     for k in range(3):
         p, q, r = (vertices[triangles[:, (k + j) % 3]] for j in range(3))
         u, v = q - p, r - p
         cos = (u * v).sum(1) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1), 1e-300)
-        np.add.at(vertex, triangles[:, k], normals * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
-    n = vertices.shape[0]
+        weighted.append(normals * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
+    corners, weighted = triangles.T.reshape(-1), np.concatenate(weighted)
+    # bincount sums each vertex's terms in the order given, as np.add.at would, many times faster
+    vertex = np.column_stack([np.bincount(corners, weights=weighted[:, c], minlength=n) for c in range(3)])
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
-    _, inverse = np.unique(key, return_inverse=True)
-    sums = np.zeros((inverse.max() + 1, 3))
-    np.add.at(sums, inverse, np.tile(normals, (3, 1)))
+    order = np.argsort(key, kind="stable")
+    first = np.ones(key.size, dtype=bool)
+    first[1:] = key[order][1:] != key[order][:-1]
+    inverse = np.empty(key.size, dtype=np.int64)
+    inverse[order] = np.cumsum(first) - 1  # each edge's index among the distinct ones
+    tiled = np.tile(normals, (3, 1))
+    sums = np.column_stack([np.bincount(inverse, weights=tiled[:, c]) for c in range(3)])
     per_edge = sums[inverse].reshape(3, -1, 3).transpose(1, 0, 2).reshape(-1, 9)
     return vertex, np.ascontiguousarray(per_edge)
 
@@ -223,6 +231,16 @@ def cell_planes(mesh: MeshCollider) -> np.ndarray:
     return np.column_stack([normal, offset]).astype(np.float32)[mesh.cell_tris]
 
 
+def cell_spheres(mesh: MeshCollider) -> np.ndarray:
+    """(E, 4) float32 centroid and radius of each cell entry's triangle, in cell order; the radius is rounded
+    up and grown by a millionth, beyond the barycentric tolerance of the crossing test."""
+    corners = mesh.vertices[mesh.sorted_triangles]
+    centre = corners.mean(axis=1)
+    radius = np.linalg.norm(corners - centre[:, None], axis=2).max(axis=1) * (1.0 + 1e-6)
+    radius32 = np.nextafter(radius.astype(np.float32), np.float32(np.inf))
+    return np.column_stack([centre.astype(np.float32), radius32]).astype(np.float32)[mesh.cell_tris]
+
+
 def plane_margin(mesh: MeshCollider) -> float:
     """A bound, with room to spare, on |float32 distance - exact distance| for points within a cell of the
     mesh: each float32 term is off by 2^-24 of its size, the sizes bounded by the largest coordinate."""
@@ -254,6 +272,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         cell_start=np.ascontiguousarray(np.concatenate(starts), dtype=np.int64),
         cell_tris=cat([m.cell_tris + tri_offset[k] for k, m in enumerate(meshes)], (0,), np.int64),
         cell_planes=cat([cell_planes(m) for m in meshes], (0, 4), np.float32),
+        cell_spheres=cat([cell_spheres(m) for m in meshes], (0, 4), np.float32),
         margin=np.array([plane_margin(m) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
         bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),

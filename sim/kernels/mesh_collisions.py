@@ -13,9 +13,12 @@ Per free mass, after the planes and spheres, for each mesh in the scene's order:
   point.
 The grid (sim.mesh_grid) is built once; a cell lists the triangles whose bounding box overlaps it, and a
 float32 copy of their planes in cell order rules most of them out before the exact float64 test. A query that
-finds nothing leaves, per mass and mesh, a ball (`clear`) about the mass in which no plane of its cell's
-triangles lies: while the paths stay inside it the next passes skip the query (most draped masses between two
-contacts). The ball is a fact about the static mesh, valid for every later pass; a moving mesh must drop it.
+finds nothing leaves, per mass and mesh, a ball (`clear`) about the mass that holds no point of any triangle:
+while the paths stay inside it the next passes skip the query (most draped masses between two contacts). Its
+radius bounds from below the distance to each triangle of the cells the query read (the larger of the distance
+to its plane and to its bounding sphere: a plane alone passes close by wherever the surface curves) and to the
+faces of the box those cells fill. The ball is a fact about the mesh in its own frame, valid for every later
+pass.
 """
 from typing import NamedTuple
 
@@ -46,6 +49,7 @@ class MeshArgs(NamedTuple):
     cell_start: np.ndarray  # (C + 1,) int64 into cell_tris
     cell_tris: np.ndarray  # (E,) int64 global triangle indices
     cell_planes: np.ndarray  # (E, 4) float32 the entries' planes (unit normal, offset n . a), in cell order
+    cell_spheres: np.ndarray  # (E, 4) float32 the entries' bounding spheres (centre, radius rounded up)
     margin: np.ndarray  # (M,) how far a float32 plane distance can be from the exact one, and more
     cell_state: np.ndarray  # (C,) int8 OUTSIDE / INSIDE / OCCUPIED
     bounds: np.ndarray  # (M, 6) the mesh's box: min xyz, max xyz
@@ -70,11 +74,11 @@ def _span(lo, inv_h, n, a, b):
 @njit(cache=True, inline="always")
 def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
     """The first triangle of mesh m the path s -> x crosses: (triangle, fraction of the path, clearance) with
-    triangle -1 and fraction 2 for none. Where the path lies in one cell, clearance is how far x may move and
-    still cross no plane of that cell's triangles nor leave the cell; else -1. Coordinates come as scalars:
+    triangle -1 and fraction 2 for none. Clearance: how far from x no point of the mesh lies (a lower bound; see
+    the module's doc). Coordinates come as scalars:
     array views made per mass cost more than the test itself, and so does reading a field of MeshArgs (a
     reference count taken and dropped): `g` is grid_arrays(args), read once a pass."""
-    tri, planes, cell_start, cell_tris, lo, cell, dims, cell_offset, margins = g
+    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins = g
     margin = margins[m]
     inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
@@ -83,12 +87,11 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
     k0, k1 = _span(lo[m, 2], inv_h, nz, sz, xz)
     best, best_t = -1, 2.0
     base = cell_offset[m]
-    clearance = -1.0
-    if i0 == i1 and j0 == j1 and k0 == k1:
-        fx = (xx - lo[m, 0]) * inv_h - i0
-        fy = (xy - lo[m, 1]) * inv_h - j0
-        fz = (xz - lo[m, 2]) * inv_h - k0
-        clearance = min(fx, 1.0 - fx, fy, 1.0 - fy, fz, 1.0 - fz) * cell[m] - margin
+    # the faces of the box of cells read (x is inside it, or off the grid, where nothing lies)
+    fx = (xx - lo[m, 0]) * inv_h
+    fy = (xy - lo[m, 1]) * inv_h
+    fz = (xz - lo[m, 2]) * inv_h
+    clearance = min(fx - i0, i1 + 1 - fx, fy - j0, j1 + 1 - fy, fz - k0, k1 + 1 - fz) * cell[m] - margin
     for k in range(k0, k1 + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
@@ -99,7 +102,14 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
                     pn0, pn1, pn2, po = planes[e, 0], planes[e, 1], planes[e, 2], planes[e, 3]
                     f_now = xx * pn0 + xy * pn1 + xz * pn2 - po
                     f_last = sx * pn0 + sy * pn1 + sz * pn2 - po
-                    clearance = min(clearance, abs(f_now) - 2.0 * margin)
+                    plane = abs(f_now) - 2.0 * margin
+                    if plane < clearance:  # is the triangle, not only its plane, this near? (its sphere tells)
+                        sr = spheres[e, 3] + margin
+                        reach = clearance + sr
+                        dx, dy, dz = xx - spheres[e, 0], xy - spheres[e, 1], xz - spheres[e, 2]
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 < reach * reach:
+                            clearance = max(plane, np.sqrt(d2) - sr)
                     if (f_now > margin and f_last > margin) or (f_now < -margin and f_last < -margin):
                         continue
                     t = cell_tris[e]
@@ -232,13 +242,13 @@ def push_out(args, m, x, i, point, normal):
 
 @njit(cache=True, inline="always")
 def grid_arrays(args):
-    return (args.tri, args.cell_planes, args.cell_start, args.cell_tris, args.lo, args.cell, args.dims,
-            args.cell_offset, args.margin)
+    return (args.tri, args.cell_planes, args.cell_spheres, args.cell_start, args.cell_tris, args.lo, args.cell,
+            args.dims, args.cell_offset, args.margin)
 
 
 @njit(cache=True, inline="always")
 def _cell_state(cell_state, g, m, px, py, pz):
-    _, _, _, _, lo, cell, dims, cell_offset, _ = g
+    _, _, _, _, _, lo, cell, dims, cell_offset, _ = g
     h = cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
     fi, fj, fk = (px - lo[m, 0]) / h, (py - lo[m, 1]) / h, (pz - lo[m, 2]) / h
