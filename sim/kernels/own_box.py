@@ -57,13 +57,15 @@ class LevelTables(NamedTuple):
     size_count: np.ndarray  # (n + 2,) int64: buckets of each mass count
     group_offset: np.ndarray  # (n + 2,) int64: where each count's group starts in the layout
     group_fill: np.ndarray  # (n + 2,) int64: scratch while laying out
+    rank: np.ndarray  # (n + 1,) int64: each run's place among the buckets of its mass count
 
 
 def level_tables(n: int) -> LevelTables:
     f, i = (lambda: np.zeros(n)), (lambda: np.zeros(n, dtype=np.int64))
     return LevelTables(lx=f(), ly=f(), lz=f(), lk=i(), lp=np.zeros(n, dtype=np.uint8), lm=i(), cx=f(), cy=f(),
                        cz=f(), cn=i(), size_count=np.zeros(n + 2, dtype=np.int64),
-                       group_offset=np.zeros(n + 2, dtype=np.int64), group_fill=np.zeros(n + 2, dtype=np.int64))
+                       group_offset=np.zeros(n + 2, dtype=np.int64), group_fill=np.zeros(n + 2, dtype=np.int64),
+                       rank=np.zeros(n + 1, dtype=np.int64))
 
 
 @njit(cache=True, error_model="numpy")
@@ -96,10 +98,11 @@ def levels_worthwhile(runs, run_count, size_count):
 
 
 @njit(cache=True, error_model="numpy")
-def lay_out(x, pinned, keys, bucket_items, runs, run_count, t):
-    """Copy the masses of every bucket with two or more into the level-major layout (runs: see
-    sim.kernels.self_collision.bucket_runs). Returns the largest mass count (0: no bucket has two)."""
-    size_count, group_offset, fill = t.size_count, t.group_offset, t.group_fill
+def plan_layout(runs, run_count, t):
+    """Where the level-major layout puts each bucket of two or more masses (runs: see
+    sim.kernels.self_collision.bucket_runs): the groups' offsets and each run's rank in its group. Returns the
+    largest mass count (0: no bucket has two)."""
+    size_count, group_offset, fill, rank = t.size_count, t.group_offset, t.group_fill, t.rank
     largest = 0
     for r in range(run_count):
         k = runs[r + 1] - runs[r]
@@ -115,21 +118,30 @@ def lay_out(x, pinned, keys, bucket_items, runs, run_count, t):
         total += k * size_count[k]
     group_offset[largest + 1] = total
     for r in range(run_count):
+        k = runs[r + 1] - runs[r]
+        if k >= 2:
+            rank[r] = fill[k]
+            fill[k] += 1
+    return largest if largest >= 2 else 0
+
+
+@njit(cache=True, error_model="numpy")
+def copy_runs(x, pinned, keys, bucket_items, runs, r0, r1, size_count, group_offset, rank, lx, ly, lz, lk, lp, lm):
+    """Copy the masses of runs r0..r1-1 into the layout planned by plan_layout: runs fill disjoint entries,
+    so threads can take a range each."""
+    for r in range(r0, r1):
         start = runs[r]
         k = runs[r + 1] - start
         if k < 2:
             continue
-        j = fill[k]
-        fill[k] = j + 1
-        block, jj = divmod(j, BLOCK)
+        block, jj = divmod(rank[r], BLOCK)
         width = min(BLOCK, size_count[k] - block * BLOCK)
         e = group_offset[k] + block * BLOCK * k + jj
         for c in range(k):
             i = bucket_items[start + c]
-            t.lx[e], t.ly[e], t.lz[e] = x[i, 0], x[i, 1], x[i, 2]
-            t.lk[e], t.lp[e], t.lm[e] = keys[i], pinned[i], i
+            lx[e], ly[e], lz[e] = x[i, 0], x[i, 1], x[i, 2]
+            lk[e], lp[e], lm[e] = keys[i], pinned[i], i
             e += width
-    return largest if largest >= 2 else 0
 
 
 @njit(cache=True, error_model="numpy")
@@ -213,10 +225,11 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
                 py = dy / d * gap
                 pz = dz / d * gap
                 hit = (d2 < min_dist2) & (d2 != 0.0) & (bk[c, j] == bk[s, j]) & (d < min_dist)
-                # a blend, not a branch; a miss leaves the sum as it was (not + 0.0, which would turn -0.0 to 0.0)
-                sx[j] = sx[j] + px if hit else sx[j]
-                sy[j] = sy[j] + py if hit else sy[j]
-                sz[j] = sz[j] + pz if hit else sz[j]
+                # a miss adds -0.0, which leaves every sum as it was (+ 0.0 would turn -0.0 to 0.0): a blend and a
+                # store each time, where a store only on a hit compiles to masked stores, slow on AMD's cores
+                sx[j] += px if hit else -0.0
+                sy[j] += py if hit else -0.0
+                sz[j] += pz if hit else -0.0
                 sn[j] += hit
         for j in range(w):
             count = sn[j]

@@ -1,8 +1,8 @@
 """Self-collision by spatial hashing, the reference's rule, in O(n) per substep.
 
-build_hash: one serial pass computes each mass's integer box (floor, so negative positions bin correctly),
-packs it into one key, and counting-sorts the masses by a hash of it into preallocated tables (stable, so each
-bucket lists masses in index order). Different boxes may share a bucket; keys are compared, so a hash
+build_hash: each mass's integer box (floor, so negative positions bin correctly), packed into one key (on
+the threads, a range of masses each), then one serial counting sort of the masses by a hash of it into
+preallocated tables (stable, so each bucket lists masses in index order). Different boxes may share a bucket; keys are compared, so a hash
 collision never creates a false neighbour.
 
 The reference's rule visits masses in index order and each moves at once, so later masses see it. With only
@@ -26,8 +26,8 @@ import numpy as np
 from numba import njit, prange
 
 from sim.kernels.bucket_walk import own_box_runs, run_work, split_runs
-from sim.kernels.own_box import (LevelTables, lay_out, level_share, level_tables, levels_worthwhile, push,
-                                 screen_levels, write_back)
+from sim.kernels.own_box import (LevelTables, copy_runs, level_share, level_tables, levels_worthwhile, plan_layout,
+                                 push, screen_levels, write_back)
 
 KEY_BITS = 21  # per box coordinate: keys are exact for clouds under 2**21 boxes (~100 km) across
 KEY_MASK = (1 << KEY_BITS) - 1
@@ -105,19 +105,25 @@ class SelfCollisionArgs(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy")
-def build_hash(x, box, cells, keys, bucket_of, bucket_start, bucket_items):
-    """Counting sort of masses by bucket. bucket_start has table_size + 1 entries, table_size a power of 2;
-    afterwards bucket b lists bucket_items[bucket_start[b]:bucket_start[b + 1]], in index order."""
-    n = x.shape[0]
-    mask = bucket_start.shape[0] - 2
+def hash_cells(x, box, cells, keys, bucket_of, mask, i0, i1):
+    """Each mass i0..i1-1's box, key and bucket: independent per mass, so threads can take a range each (its
+    three divisions are most of the hash's cost)."""
     bx, by, bz = box[0], box[1], box[2]
-    for i in range(n):
+    for i in range(i0, i1):
         ix = np.int64(np.floor(x[i, 0] / bx))
         iy = np.int64(np.floor(x[i, 1] / by))
         iz = np.int64(np.floor(x[i, 2] / bz))
         cells[i, 0], cells[i, 1], cells[i, 2] = ix, iy, iz
         keys[i] = _key(ix, iy, iz)
         bucket_of[i] = _bucket(ix, iy, iz, mask)
+
+
+@njit(cache=True, error_model="numpy")
+def sort_buckets(bucket_of, bucket_start, bucket_items):
+    """Counting sort of masses by bucket. bucket_start has table_size + 1 entries, table_size a power of 2;
+    afterwards bucket b lists bucket_items[bucket_start[b]:bucket_start[b + 1]], in index order."""
+    n = bucket_of.shape[0]
+    mask = bucket_start.shape[0] - 2
     bucket_start[:] = 0
     for i in range(n):
         bucket_start[bucket_of[i]] += 1
@@ -131,6 +137,13 @@ def build_hash(x, box, cells, keys, bucket_of, bucket_start, bucket_items):
         bucket_items[e] = i
         bucket_start[b] = e
     bucket_start[mask + 1] = n
+
+
+@njit(cache=True, error_model="numpy")
+def build_hash(x, box, cells, keys, bucket_of, bucket_start, bucket_items):
+    """The hash of x on one thread: hash_cells, then sort_buckets."""
+    hash_cells(x, box, cells, keys, bucket_of, bucket_start.shape[0] - 2, 0, x.shape[0])
+    sort_buckets(bucket_of, bucket_start, bucket_items)
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,10 +239,14 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _level_pass(x, pinned, keys, bucket_items, runs, run_count, lv, min_dist, substeps, chunks, screen):
-    """The own-box pass in the level layout (sim.kernels.own_box), its blocks in `chunks` shares."""
-    largest = lay_out(x, pinned, keys, bucket_items, runs, run_count, lv)
+    """The own-box pass in the level layout (sim.kernels.own_box), its copy and its blocks in `chunks` shares."""
+    largest = plan_layout(runs, run_count, lv)
     lx, ly, lz, lk, lp, lm, cx, cy, cz, cn = lv.lx, lv.ly, lv.lz, lv.lk, lv.lp, lv.lm, lv.cx, lv.cy, lv.cz, lv.cn
-    size_count, group_offset = lv.size_count, lv.group_offset
+    size_count, group_offset, rank = lv.size_count, lv.group_offset, lv.rank
+    for part in prange(chunks):  # runs fill disjoint entries
+        copy_runs(x=x, pinned=pinned, keys=keys, bucket_items=bucket_items, runs=runs,
+                  r0=run_count * part // chunks, r1=run_count * (part + 1) // chunks, size_count=size_count,
+                  group_offset=group_offset, rank=rank, lx=lx, ly=ly, lz=lz, lk=lk, lp=lp, lm=lm)
     moved = 0
     for part in prange(chunks):  # buckets share no mass: the shares are independent
         moved += level_share(lx=lx, ly=ly, lz=lz, lk=lk, lp=lp, cx=cx, cy=cy, cz=cz, cn=cn, size_count=size_count,
@@ -252,7 +269,14 @@ def self_collision_pass(x, pinned, args, chunks):
     cells, keys, bucket_of, bucket_start, bucket_items = h.cells, h.keys, h.bucket_of, h.bucket_start, h.bucket_items
     runs = h.runs
     min_dist, substeps = 2.0 * args.thickness, args.substeps
-    build_hash(x, args.box, cells, keys, bucket_of, bucket_start, bucket_items)
+    n, mask, box = x.shape[0], bucket_start.shape[0] - 2, args.box  # (a parallel loop takes no tuple's field)
+    if chunks > 1 and n >= LEVELS_MIN_MASSES:  # below, a launch of the threads costs more than it saves
+        for part in prange(chunks):  # masses share nothing here
+            hash_cells(x=x, box=box, cells=cells, keys=keys, bucket_of=bucket_of, mask=mask,
+                       i0=n * part // chunks, i1=n * (part + 1) // chunks)
+    else:
+        hash_cells(x, box, cells, keys, bucket_of, mask, 0, n)
+    sort_buckets(bucket_of, bucket_start, bucket_items)
     if args.neighbours:
         moved = neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket_start, bucket_items,
                                h.flagged, h.dirty, screen_worthwhile(x.shape[0], h.last_moved[0]))
