@@ -81,8 +81,9 @@ def test_threads_are_not_probed_while_other_processes_hold_the_cores():
 
 
 def test_others_runnable_counts_a_busy_process_beside_us():
-    """A process spinning on a core is runnable whenever /proc is read, so it is always counted; this
-    process's own threads never are (the test's one thread is running while it reads)."""
+    """A process spinning on a core is runnable nearly whenever /proc is read, so it is counted; this
+    process's own threads never are (the test's one thread is running while it reads). The kernel sums its
+    per-core run queues without a lock: in a full test run one read in 50 once missed it (a count of 0)."""
     import subprocess
     import sys
     from sim.thread_choice import others_runnable
@@ -95,7 +96,8 @@ def test_others_runnable_counts_a_busy_process_beside_us():
     finally:
         busy.kill()
         busy.wait()
-    assert all(isinstance(c, int) and c >= 1 for c in counts), counts
+    assert all(isinstance(c, int) for c in counts), counts
+    assert sum(c >= 1 for c in counts) >= 45, counts
 
 
 class Alternating(ThreadChoice):
