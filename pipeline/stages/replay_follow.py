@@ -35,7 +35,7 @@ def follow_log(path: Path, save: Path | None, urls: list, spawn: bool = False, q
     growing, started = GrowingLog(path), time.perf_counter()
     with save_output(save) if save is not None else contextlib.nullcontext() as out, \
             progress(desc=f"follow {Path(path).stem}", unit="frame", disable=quiet) as bar:
-        rec, sent = new_recording(), 0
+        rec, sent, begun = new_recording(), 0, False
         if spawn:
             spawn_viewer(rec)
         sinks = ([rr.FileSink(out.path)] if out is not None else []) + [rr.GrpcSink(url) for url in urls]
@@ -50,11 +50,12 @@ def follow_log(path: Path, save: Path | None, urls: list, spawn: bool = False, q
                 last_growth = time.monotonic()
             if log is not None and log.frame_count > sent:
                 try:
-                    if sent == 0:
+                    if not begun:
                         first = log.frame(0).positions
                         bounds = (view_bounds(log, range(log.frame_count)) if growing.finished else
                                   live_bounds(log, first))
                         begin(rec, sinks, log, bounds, _name(log.path))
+                        begun = True
                     sent = _send_new(rec, log, sent, bar)
                 except FileNotFoundError:  # renamed meanwhile (a side log put in place): found at the next poll
                     continue
@@ -88,12 +89,17 @@ def _name(path: Path) -> str:
 
 
 def _send_new(rec, log, sent: int, bar) -> int:
-    """Send frames sent.. of the log, a batch at a time; the new count sent."""
+    """Send frames sent.. of the log, a batch at a time; the new count sent. A batch is read whole before it is
+    sent: where the file is renamed meanwhile (a side log put in place), what was sent is counted and the rest
+    goes at the next poll, each frame once."""
     batch = frames_per_batch(log)
     while sent < log.frame_count:
         indices = range(sent, min(sent + batch, log.frame_count))
-        send(rec, log, [log.frame(i) for i in indices], [log.stats(i) for i in indices],
-             [log.frame_times[i] for i in indices])
+        try:
+            frames, stats = [log.frame(i) for i in indices], [log.stats(i) for i in indices]
+        except FileNotFoundError:
+            return sent
+        send(rec, log, frames, stats, [log.frame_times[i] for i in indices])
         sent = indices.stop
         bar.update(len(indices))
     return sent
