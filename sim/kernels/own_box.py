@@ -200,6 +200,8 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
         if screen:
             near = 0
             for c in range(k):  # the screen: cheap, branch-free
+                if c == s:  # a mass is no candidate of its own (d2 is 0: the test below says so too)
+                    continue
                 for j in range(w):
                     dx = bx[s, j] - bx[c, j]
                     dy = by[s, j] - by[c, j]
@@ -214,6 +216,8 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
             sz[j] = 0.0
             sn[j] = 0
         for c in range(k):  # candidates in index order: each bucket's sum is the reference's
+            if c == s:  # its own level: every lane a miss, whose -0.0 would change no sum
+                continue
             for j in range(w):  # the reference's push (push), side by side
                 dx = bx[s, j] - bx[c, j]
                 dy = by[s, j] - by[c, j]

@@ -24,7 +24,7 @@ from numba import njit
 from sim.kernels.collisions import Colliders, collide
 from sim.kernels.constraint import StretchTables, stretch_pass_shared
 from sim.kernels.motion import MotionArgs, collide_moving, move
-from sim.kernels.self_collision import SelfCollisionArgs, self_collision_pass
+from sim.kernels.self_collision import SelfCollisionArgs, self_collide, self_collision_pass
 from sim.kernels.springs import PAD, forces_verlet_blocks, to_planes_row
 from sim.kernels.wind import wind_forces
 
@@ -113,17 +113,19 @@ CALLEE_FILES = ("atomics.py", "bucket_walk.py", "collisions.py", "constraint.py"
 def _drop_stale_cache() -> None:
     """numba keys a cached function on its own source file only, yet the kernels it calls are compiled into
     it: after an edit to one of their files, drop these functions' caches so they are rebuilt from the new
-    code. (Each argument NamedTuple lives in the file of the kernels that read it, so an edit to its fields
-    invalidates them too.)"""
+    code (self_collide too: a stale one once timed the previous own_box.py). (Each argument NamedTuple lives
+    in the file of the kernels that read it, so an edit to its fields invalidates them too.)"""
     here = Path(__file__).parent
-    digest = hashlib.sha256(b"".join((here / name).read_bytes() for name in CALLEE_FILES)).hexdigest()
+    kernels = (correct, verlet_substeps, verlet_substeps_parallel, self_collide)
+    named = ",".join(kernel.__name__ for kernel in kernels).encode()  # a kernel added here is flushed once too
+    digest = hashlib.sha256(b"".join((here / name).read_bytes() for name in CALLEE_FILES) + named).hexdigest()
     stamp = here / "__pycache__" / "substeps.callees"
     try:
         if stamp.read_text() == digest:
             return
     except OSError:
         pass
-    for kernel in (correct, verlet_substeps, verlet_substeps_parallel):
+    for kernel in kernels:
         kernel._cache.flush()
     try:
         stamp.parent.mkdir(exist_ok=True)
