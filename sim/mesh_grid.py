@@ -81,11 +81,7 @@ def pseudo_normals(vertices, triangles, normals):
     vertex = np.column_stack([np.bincount(corners, weights=weighted[:, c], minlength=n) for c in range(3)])
     edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
     key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
-    order = np.argsort(key, kind="stable")
-    first = np.ones(key.size, dtype=bool)
-    first[1:] = key[order][1:] != key[order][:-1]
-    inverse = np.empty(key.size, dtype=np.int64)
-    inverse[order] = np.cumsum(first) - 1  # each edge's index among the distinct ones
+    _, inverse = np.unique(key, return_inverse=True)
     tiled = np.tile(normals, (3, 1))
     sums = np.column_stack([np.bincount(inverse, weights=tiled[:, c]) for c in range(3)])
     per_edge = sums[inverse].reshape(3, -1, 3).transpose(1, 0, 2).reshape(-1, 9)

@@ -13,10 +13,15 @@ def _element(context, builder, array_type, array, index):
     return cgutils.get_item_pointer(context, builder, array_type, arr, [index], wraparound=False)
 
 
+def _int64_element(array, index) -> bool:
+    """Whether (array, index) names an int64 element, the only kind these intrinsics take."""
+    return isinstance(array, types.Array) and array.dtype == types.int64 and isinstance(index, types.Integer)
+
+
 @intrinsic
 def load_acquire(typingctx, array, index):
     """array[index] (int64), read with acquire ordering."""
-    if not (isinstance(array, types.Array) and array.dtype == types.int64 and isinstance(index, types.Integer)):
+    if not _int64_element(array, index):
         return None
 
     def codegen(context, builder, signature, args):
@@ -28,8 +33,7 @@ def load_acquire(typingctx, array, index):
 @intrinsic
 def store_release(typingctx, array, index, value):
     """array[index] = value (int64), written with release ordering."""
-    if not (isinstance(array, types.Array) and array.dtype == types.int64 and isinstance(index, types.Integer)
-            and isinstance(value, types.Integer)):
+    if not (_int64_element(array, index) and isinstance(value, types.Integer)):
         return None
 
     def codegen(context, builder, signature, args):
@@ -43,8 +47,7 @@ def store_release(typingctx, array, index, value):
 @intrinsic
 def fetch_add(typingctx, array, index, value):
     """array[index] += value (int64) as one atomic step; returns the value before."""
-    if not (isinstance(array, types.Array) and array.dtype == types.int64 and isinstance(index, types.Integer)
-            and isinstance(value, types.Integer)):
+    if not (_int64_element(array, index) and isinstance(value, types.Integer)):
         return None
 
     def codegen(context, builder, signature, args):

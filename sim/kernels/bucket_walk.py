@@ -8,7 +8,7 @@ mass-by-mass walk. Buckets share no mass, so threads can take a share each (spli
 import numpy as np
 from numba import njit
 
-from sim.kernels.own_box import push
+from sim.kernels.own_box import averaged, push
 
 
 @njit(cache=True, error_model="numpy")
@@ -91,9 +91,7 @@ def own_box_runs(x, pinned, min_dist, substeps, keys, bucket_items, runs, r0, r1
                     cz += pz
                     count += 1
             if count > 0:
-                bx[a] = xa + cx / count / substeps
-                by[a] = ya + cy / count / substeps
-                bz[a] = za + cz / count / substeps
+                bx[a], by[a], bz[a] = averaged(xa, ya, za, cx, cy, cz, count, substeps)
                 x[i, 0], x[i, 1], x[i, 2] = bx[a], by[a], bz[a]
                 moved += 1
     return moved

@@ -42,6 +42,13 @@ def push(xi, yi, zi, xj, yj, zj, min_dist, min_dist2):
     return True, dx / d * gap, dy / d * gap, dz / d * gap
 
 
+@njit(cache=True, inline="always")
+def averaged(xi, yi, zi, sx, sy, sz, count, substeps):
+    """Where the reference moves a mass with `count` pushes summing to s: by their average, divided by the
+    substep count (the vectorised _block writes the same expression lane by lane)."""
+    return xi + sx / count / substeps, yi + sy / count / substeps, zi + sz / count / substeps
+
+
 class LevelTables(NamedTuple):
     """Scratch for n masses, allocated once (sim.corrections.Corrections)."""
     lx: np.ndarray  # (n,) positions, keys, pinned flags and mass indices in the level-major layout
@@ -77,17 +84,23 @@ def screen_levels(n, last_moved):
 
 
 @njit(cache=True, error_model="numpy")
-def levels_worthwhile(runs, run_count, size_count):
-    """Whether most masses with company sit in buckets the vectorised blocks take (VECTOR_MAX_MASSES or fewer,
-    in groups of at least BLOCK buckets), as on a flat or gently curved cloth finer than the reference's 50²:
-    otherwise (a folded cloth's crowded buckets of every count) the bucket-by-bucket walk is faster. Leaves the
-    bucket counts per mass count in size_count."""
+def count_sizes(runs, run_count, size_count):
+    """size_count[k] = the buckets of k masses (runs: see sim.kernels.self_collision.bucket_runs), for k up to
+    the largest count, which it returns. levels_worthwhile and plan_layout read them."""
     largest = 0
     for r in range(run_count):
         largest = max(largest, runs[r + 1] - runs[r])
     size_count[:largest + 1] = 0
     for r in range(run_count):
         size_count[runs[r + 1] - runs[r]] += 1
+    return largest
+
+
+@njit(cache=True, error_model="numpy")
+def levels_worthwhile(size_count, largest):
+    """Whether most masses with company sit in buckets the vectorised blocks take (VECTOR_MAX_MASSES or fewer,
+    in groups of at least BLOCK buckets), as on a flat or gently curved cloth finer than the reference's 50²:
+    otherwise (a folded cloth's crowded buckets of every count) the bucket-by-bucket walk is faster."""
     vector, crowded = 0, 0
     for k in range(2, largest + 1):
         if k <= VECTOR_MAX_MASSES and size_count[k] >= BLOCK:
@@ -98,19 +111,11 @@ def levels_worthwhile(runs, run_count, size_count):
 
 
 @njit(cache=True, error_model="numpy")
-def plan_layout(runs, run_count, t):
-    """Where the level-major layout puts each bucket of two or more masses (runs: see
-    sim.kernels.self_collision.bucket_runs): the groups' offsets and each run's rank in its group. Returns the
-    largest mass count (0: no bucket has two)."""
+def plan_layout(runs, run_count, largest, t):
+    """Where the level-major layout puts each bucket of two or more masses, from the counts of count_sizes
+    (largest: its result): the groups' offsets and each run's rank in its group. Returns the largest mass
+    count (0: no bucket has two)."""
     size_count, group_offset, fill, rank = t.size_count, t.group_offset, t.group_fill, t.rank
-    largest = 0
-    for r in range(run_count):
-        k = runs[r + 1] - runs[r]
-        if k > largest:
-            largest = k
-    size_count[:largest + 1] = 0
-    for r in range(run_count):
-        size_count[runs[r + 1] - runs[r]] += 1
     total = 0
     for k in range(2, largest + 1):
         group_offset[k] = total
@@ -175,9 +180,7 @@ def _narrow_block(bx, by, bz, bk, bp, k, w, min_dist, min_dist2, substeps):
                     sz += pz
                     count += 1
             if count > 0:
-                bx[s, j] = xs + sx / count / substeps
-                by[s, j] = ys + sy / count / substeps
-                bz[s, j] = zs + sz / count / substeps
+                bx[s, j], by[s, j], bz[s, j] = averaged(xs, ys, zs, sx, sy, sz, count, substeps)
                 moved += 1
     return moved
 

@@ -2,8 +2,8 @@
 
 build_hash: each mass's integer box (floor, so negative positions bin correctly), packed into one key (on
 the threads, a range of masses each), then one serial counting sort of the masses by a hash of it into
-preallocated tables (stable, so each bucket lists masses in index order). Different boxes may share a bucket; keys are compared, so a hash
-collision never creates a false neighbour.
+preallocated tables (stable, so each bucket lists masses in index order). Different boxes may share a bucket;
+keys are compared, so a hash collision never creates a false neighbour.
 
 The reference's rule visits masses in index order and each moves at once, so later masses see it. With only
 its own box looked at, a mass reads and moves nothing outside that box: boxes are independent and only the
@@ -26,8 +26,8 @@ import numpy as np
 from numba import njit, prange
 
 from sim.kernels.bucket_walk import own_box_runs, run_work, split_runs
-from sim.kernels.own_box import (LevelTables, copy_runs, level_share, level_tables, levels_worthwhile, plan_layout,
-                                 push, screen_levels, write_back)
+from sim.kernels.own_box import (LevelTables, averaged, copy_runs, count_sizes, level_share, level_tables,
+                                 levels_worthwhile, plan_layout, push, screen_levels, write_back)
 
 KEY_BITS = 21  # per box coordinate: keys are exact for clouds under 2**21 boxes (~100 km) across
 KEY_MASK = (1 << KEY_BITS) - 1
@@ -225,9 +225,7 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
                             cz += pz
                             count += 1
         if count > 0:
-            x[i, 0] = xi + cx / count / substeps
-            x[i, 1] = yi + cy / count / substeps
-            x[i, 2] = zi + cz / count / substeps
+            x[i, 0], x[i, 1], x[i, 2] = averaged(xi, yi, zi, cx, cy, cz, count, substeps)
             moved += 1
             # every later mass that has i as a candidate must now be evaluated in full
             for ox in range(-1, 2):
@@ -238,9 +236,10 @@ def neighbour_pass(x, pinned, min_dist, substeps, cells, keys, bucket_of, bucket
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _level_pass(x, pinned, keys, bucket_items, runs, run_count, lv, min_dist, substeps, chunks, screen):
-    """The own-box pass in the level layout (sim.kernels.own_box), its copy and its blocks in `chunks` shares."""
-    largest = plan_layout(runs, run_count, lv)
+def _level_pass(x, pinned, keys, bucket_items, runs, run_count, largest, lv, min_dist, substeps, chunks, screen):
+    """The own-box pass in the level layout (sim.kernels.own_box), its copy and its blocks in `chunks` shares
+    (largest: count_sizes's result)."""
+    largest = plan_layout(runs, run_count, largest, lv)
     lx, ly, lz, lk, lp, lm, cx, cy, cz, cn = lv.lx, lv.ly, lv.lz, lv.lk, lv.lp, lv.lm, lv.cx, lv.cy, lv.cz, lv.cn
     size_count, group_offset, rank = lv.size_count, lv.group_offset, lv.rank
     for part in prange(chunks):  # runs fill disjoint entries
@@ -282,9 +281,10 @@ def self_collision_pass(x, pinned, args, chunks):
                                h.flagged, h.dirty, screen_worthwhile(x.shape[0], h.last_moved[0]))
     else:
         run_count = bucket_runs(bucket_of, bucket_start, bucket_items, runs)
-        if h.levels_on and levels_worthwhile(runs, run_count, h.levels.size_count):
-            moved = _level_pass(x, pinned, keys, bucket_items, runs, run_count, h.levels, min_dist, substeps, chunks,
-                                screen_levels(x.shape[0], h.last_moved[0]))
+        largest = count_sizes(runs, run_count, h.levels.size_count) if h.levels_on else 0
+        if h.levels_on and levels_worthwhile(h.levels.size_count, largest):
+            moved = _level_pass(x, pinned, keys, bucket_items, runs, run_count, largest, h.levels, min_dist, substeps,
+                                chunks, screen_levels(x.shape[0], h.last_moved[0]))
         else:
             local, local_keys, local_hits, work = h.local, h.local_keys, h.local_hits, h.work
             run_work(runs, run_count, work)
