@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from sim.kernels.mesh_collisions import INSIDE, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
+from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
 CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
@@ -277,4 +277,6 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         closed=np.array([m.closed for m in meshes], dtype=np.bool_),
         after=np.zeros((num_masses if meshes else 1, 3)),
         clear=np.full((len(meshes), num_masses if meshes else 1, 4), -1.0),
+        near_count=np.zeros((len(meshes), num_masses if meshes else 1), dtype=np.int64),
+        near=np.zeros((len(meshes), num_masses if meshes else 1, NEAR), dtype=np.int64),
         first=np.ones(1, dtype=np.bool_))

@@ -1,12 +1,13 @@
 """Sphere and plane collisions of the reference, per mass and independent, then the meshes
-(sim.kernels.mesh_collisions). One thread: a few flops per mass,
-cheaper than a parallel launch at the reference sizes, and callable from a fused substep loop."""
+(sim.kernels.mesh_collisions). The planes and spheres run on one thread: a few flops per mass, cheaper than a
+parallel launch at the reference sizes. The meshes, a few hundred nanoseconds per mass near them, take the
+substep loop's threads. Both are callable from a fused substep loop."""
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
-from sim.kernels.mesh_collisions import MeshArgs, collide_meshes
+from sim.kernels.mesh_collisions import MeshArgs, collide_meshes, collide_meshes_shared
 from sim.kernels.surface import SURFACE_OFFSET
 
 
@@ -65,12 +66,15 @@ def collide_objects(x, x_last, pinned, planes, spheres, contacts):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def collide(x, x_last, pinned, colliders):
-    """collide_objects over Colliders. Returns the number of masses moved."""
+def collide(x, x_last, pinned, colliders, chunks):
+    """collide_objects over Colliders, the meshes in `chunks` shares. Returns the number of masses moved."""
     contacts = colliders.contacts
     collide_objects(x, x_last, pinned, colliders.planes, colliders.spheres, contacts)
     if colliders.meshes.count > 0:
-        collide_meshes(x, x_last, pinned, colliders.meshes, contacts)
+        if chunks > 1:
+            collide_meshes_shared(x, x_last, pinned, colliders.meshes, contacts, chunks)
+        else:  # a call, not the shares inlined: inlined into the one-thread substep loop they cost it 1.2x
+            collide_meshes(x, x_last, pinned, colliders.meshes, contacts)
     touched = 0
     for i in range(contacts.shape[0]):
         touched += contacts[i]

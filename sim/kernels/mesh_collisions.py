@@ -17,22 +17,27 @@ finds nothing leaves, per mass and mesh, a ball (`clear`) about the mass that ho
 while the paths stay inside it the next passes skip the query (most draped masses between two contacts). Its
 radius bounds from below the distance to each triangle of the cells the query read (the larger of the distance
 to its plane and to its bounding sphere: a plane alone passes close by wherever the surface curves) and to the
-faces of the box those cells fill. The ball is a fact about the mesh in its own frame, valid for every later
-pass.
+faces of the box those cells fill. A mass that crossed the mesh and moves slowly gets a ball too, listing the
+few triangles within it (sim.kernels.mesh_query.gather_near): while its paths stay inside, only those are
+tested. A ball is a fact about the mesh in its own frame, valid for every later pass.
+A mass reads and writes only its own rows, so the pass runs in shares of the masses on the substep loop's
+threads (collide_meshes_shared) with the bytes of one thread.
 """
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
+from sim.kernels.mesh_nearest import push_out
+from sim.kernels.mesh_query import NEAR, TIE, TRI_COLUMNS, first_crossing, gather_near, grid_arrays, listed_crossing
 from sim.kernels.surface import SURFACE_OFFSET
 
+__all__ = ["MeshArgs", "collide_meshes", "collide_meshes_shared", "INSIDE", "OCCUPIED", "OUTSIDE", "TRI_COLUMNS", "NEAR"]
+
 MAX_CROSSINGS = 4  # corrections of one mass's path per mesh per substep before it is left where it was
-BARY_EPS = 1e-9  # a path through a shared edge or vertex hits the triangles on either side
+SHARED_MIN_MASSES = 256  # below, the pass stays on one thread
+BLOCKS = 4  # blocks of masses each thread's share takes in turn
 OUTSIDE, INSIDE, OCCUPIED = 0, 1, 2  # cell states: empty and outside, empty and inside a closed mesh, has triangles
-# columns of MeshArgs.tri: a (first vertex), unit normal, e1 = b - a, e2 = c - a, then barycentric terms
-A, N, E1, E2, D00, D01, D11, INV = 0, 3, 6, 9, 12, 13, 14, 15
-TRI_COLUMNS = 16
 
 
 class MeshArgs(NamedTuple):
@@ -56,194 +61,10 @@ class MeshArgs(NamedTuple):
     friction: np.ndarray  # (M,)
     closed: np.ndarray  # (M,) bool
     after: np.ndarray  # (N, 3) scratch: where the last pass left each mass
-    clear: np.ndarray  # (M, N, 4) scratch: a point and a radius about it within which the mass crosses nothing
+    clear: np.ndarray  # (M, N, 4) scratch: a point and a radius about it that holds no point of a triangle...
+    near_count: np.ndarray  # (M, N) int64 ... but these many, listed in near (0: a clear ball)
+    near: np.ndarray  # (M, N, NEAR) int64 global triangle indices
     first: np.ndarray  # (1,) bool: the next pass is the first (after holds nothing yet)
-
-
-@njit(cache=True, inline="always")
-def _span(lo, inv_h, n, a, b):
-    """Cells [first, last] of one axis that the interval between a and b touches, clipped to 0..n-1 (a point
-    within rounding of a cell's face may fall either side: the triangles are binned with a margin)."""
-    first = (min(a, b) - lo) * inv_h
-    last = (max(a, b) - lo) * inv_h
-    i0 = 0 if not first > 0.0 else (n if first >= n else int(first))
-    i1 = -1 if not last >= 0.0 else (n - 1 if last >= n else int(last))
-    return i0, i1
-
-
-@njit(cache=True, inline="always")
-def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
-    """The first triangle of mesh m the path s -> x crosses: (triangle, fraction of the path, clearance) with
-    triangle -1 and fraction 2 for none. Clearance: how far from x no point of the mesh lies (a lower bound; see
-    the module's doc). Coordinates come as scalars:
-    array views made per mass cost more than the test itself, and so does reading a field of MeshArgs (a
-    reference count taken and dropped): `g` is grid_arrays(args), read once a pass."""
-    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins = g
-    margin = margins[m]
-    inv_h = 1.0 / cell[m]
-    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = _span(lo[m, 0], inv_h, nx, sx, xx)
-    j0, j1 = _span(lo[m, 1], inv_h, ny, sy, xy)
-    k0, k1 = _span(lo[m, 2], inv_h, nz, sz, xz)
-    best, best_t = -1, 2.0
-    base = cell_offset[m]
-    # the faces of the box of cells read (x is inside it, or off the grid, where nothing lies)
-    fx = (xx - lo[m, 0]) * inv_h
-    fy = (xy - lo[m, 1]) * inv_h
-    fz = (xz - lo[m, 2]) * inv_h
-    clearance = min(fx - i0, i1 + 1 - fx, fy - j0, j1 + 1 - fy, fz - k0, k1 + 1 - fz) * cell[m] - margin
-    for k in range(k0, k1 + 1):
-        for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
-                c = base + i + nx * (j + ny * k)
-                for e in range(cell_start[c], cell_start[c + 1]):
-                    # a float32 copy of the planes, in cell order, rules out most triangles reading memory in a
-                    # row; only one the path may cross (by more than its rounding) takes the exact test
-                    pn0, pn1, pn2, po = planes[e, 0], planes[e, 1], planes[e, 2], planes[e, 3]
-                    f_now = xx * pn0 + xy * pn1 + xz * pn2 - po
-                    f_last = sx * pn0 + sy * pn1 + sz * pn2 - po
-                    plane = abs(f_now) - 2.0 * margin
-                    if plane < clearance:  # is the triangle, not only its plane, this near? (its sphere tells)
-                        sr = spheres[e, 3] + margin
-                        reach = clearance + sr
-                        dx, dy, dz = xx - spheres[e, 0], xy - spheres[e, 1], xz - spheres[e, 2]
-                        d2 = dx * dx + dy * dy + dz * dz
-                        if d2 < reach * reach:
-                            clearance = max(plane, np.sqrt(d2) - sr)
-                    if (f_now > margin and f_last > margin) or (f_now < -margin and f_last < -margin):
-                        continue
-                    t = cell_tris[e]
-                    ax, ay, az, nnx, nny, nnz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
-                    d_now = (xx - ax) * nnx + (xy - ay) * nny + (xz - az) * nnz
-                    d_last = (sx - ax) * nnx + (sy - ay) * nny + (sz - az) * nnz
-                    if (d_now >= 0.0) == (d_last >= 0.0):
-                        continue
-                    f = d_last / (d_last - d_now)
-                    if f >= best_t:
-                        continue
-                    vx = sx + f * (xx - sx) - ax
-                    vy = sy + f * (xy - sy) - ay
-                    vz = sz + f * (xz - sz) - az
-                    d20 = vx * tri[t, 6] + vy * tri[t, 7] + vz * tri[t, 8]
-                    d21 = vx * tri[t, 9] + vy * tri[t, 10] + vz * tri[t, 11]
-                    u = (tri[t, D11] * d20 - tri[t, D01] * d21) * tri[t, INV]
-                    v = (tri[t, D00] * d21 - tri[t, D01] * d20) * tri[t, INV]
-                    if u >= -BARY_EPS and v >= -BARY_EPS and u + v <= 1.0 + BARY_EPS:
-                        best, best_t = t, f
-    return best, best_t, clearance
-
-
-@njit(cache=True, inline="always")
-def _dot(u, v):
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-
-@njit(cache=True)
-def closest_on_triangle(args, t, p, out):
-    """Closest point of triangle t to p into out (Ericson, Real-Time Collision Detection 5.1.5); returns the
-    feature: 0 face, 1..3 vertex a, b, c, 4..6 edge ab, bc, ca."""
-    tri = args.tri
-    a = tri[t, 0:3]
-    ab = tri[t, 6:9]
-    ac = tri[t, 9:12]
-    ap = p - a
-    d1, d2 = _dot(ab, ap), _dot(ac, ap)
-    if d1 <= 0.0 and d2 <= 0.0:
-        out[:] = a
-        return 1
-    bp = ap - ab
-    d3, d4 = _dot(ab, bp), _dot(ac, bp)
-    if d3 >= 0.0 and d4 <= d3:
-        out[:] = a + ab
-        return 2
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        out[:] = a + d1 / (d1 - d3) * ab
-        return 4
-    cp = ap - ac
-    d5, d6 = _dot(ab, cp), _dot(ac, cp)
-    if d6 >= 0.0 and d5 <= d6:
-        out[:] = a + ac
-        return 3
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        out[:] = a + d2 / (d2 - d6) * ac
-        return 6
-    va = d3 * d6 - d5 * d4
-    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
-        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        out[:] = a + ab + w * (ac - ab)
-        return 5
-    den = 1.0 / (va + vb + vc)
-    out[:] = a + ab * (vb * den) + ac * (vc * den)
-    return 0
-
-
-@njit(cache=True)
-def pseudo_normal(args, t, feature):
-    if feature == 0:
-        return args.tri[t, 3:6].copy()
-    if feature <= 3:
-        return args.vertex_normals[args.tri_vertices[t, feature - 1]].copy()
-    return args.edge_normals[t, 3 * (feature - 4):3 * (feature - 3)].copy()
-
-
-@njit(cache=True)
-def nearest_surface(args, m, p, point, normal):
-    """Nearest point of mesh m to p into `point`, its pseudo-normal into `normal`; the cells are searched in
-    growing shells until the best distance is inside the searched block. Returns False for no triangles."""
-    lo, h, dims = args.lo[m], args.cell[m], args.dims[m]
-    nx, ny = dims[0], dims[1]
-    base = args.cell_offset[m]
-    ci = np.empty(3, dtype=np.int64)
-    for c in range(3):
-        ci[c] = min(max(int(np.floor((p[c] - lo[c]) / h)), 0), dims[c] - 1)
-    outside = 0.0  # distance from p to the grid's box: shells only count beyond it
-    for c in range(3):
-        outside = max(outside, lo[c] - p[c], p[c] - (lo[c] + dims[c] * h))
-    best, best_t, best_f = np.inf, -1, 0
-    q = np.empty(3)
-    reach = max(dims[0], dims[1], dims[2])
-    for ring in range(reach + 1):
-        for k in range(max(ci[2] - ring, 0), min(ci[2] + ring, dims[2] - 1) + 1):
-            for j in range(max(ci[1] - ring, 0), min(ci[1] + ring, dims[1] - 1) + 1):
-                for i in range(max(ci[0] - ring, 0), min(ci[0] + ring, dims[0] - 1) + 1):
-                    if max(abs(i - ci[0]), abs(j - ci[1]), abs(k - ci[2])) != ring:
-                        continue
-                    c = base + i + nx * (j + ny * k)
-                    for e in range(args.cell_start[c], args.cell_start[c + 1]):
-                        t = args.cell_tris[e]
-                        f = closest_on_triangle(args, t, p, q)
-                        d = (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2
-                        if d < best:
-                            best, best_t, best_f = d, t, f
-                            point[:] = q
-        if best_t >= 0 and np.sqrt(best) <= ring * h + outside:
-            break
-    if best_t < 0:
-        return False
-    normal[:] = pseudo_normal(args, best_t, best_f)
-    return True
-
-
-@njit(cache=True)
-def push_out(args, m, x, i, point, normal):
-    """Mass i to the nearest surface point of closed mesh m when it is inside; returns True if it moved."""
-    p = x[i].copy()
-    if not nearest_surface(args, m, p, point, normal):
-        return False
-    if (p[0] - point[0]) * normal[0] + (p[1] - point[1]) * normal[1] + (p[2] - point[2]) * normal[2] >= 0.0:
-        return False  # outside (or on the surface)
-    length = np.sqrt(_dot(normal, normal))
-    for c in range(3):
-        x[i, c] = point[c] + SURFACE_OFFSET * normal[c] / length
-    return True
-
-
-@njit(cache=True, inline="always")
-def grid_arrays(args):
-    return (args.tri, args.cell_planes, args.cell_spheres, args.cell_start, args.cell_tris, args.lo, args.cell,
-            args.dims, args.cell_offset, args.margin)
 
 
 @njit(cache=True, inline="always")
@@ -265,18 +86,37 @@ def _overlaps(b, m, sx, sy, sz, xx, xy, xz, pad):
                 max(sz, xz) < b[m, 2] - pad or min(sz, xz) > b[m, 5] + pad)
 
 
+@njit(cache=True, inline="always")
+def _in_ball(cx, cy, cz, r2, px, py, pz):
+    return (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2 < r2
+
+
+@njit(cache=True, inline="always")
+def _crossing(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
+    """first_crossing, answered from mass i's ball where it lists `listed` > 0 triangles and holds the path:
+    (triangle, fraction, clearance, whether the grid was read); the list gives no clearance (-1)."""
+    cx, cy, cz, r2 = ball
+    if listed > 0 and _in_ball(cx, cy, cz, r2, sx, sy, sz) and _in_ball(cx, cy, cz, r2, xx, xy, xz):
+        t, f = listed_crossing(g[0], near, listed, m, i, sx, sy, sz, xx, xy, xz)
+        if t != TIE:
+            return t, f, -1.0, False
+    t, f, room = first_crossing(g, m, sx, sy, sz, xx, xy, xz)
+    return t, f, room, True
+
+
 @njit(cache=True, fastmath=False)
-def collide_meshes(x, x_last, pinned, args, contacts):
-    """Every mesh on every free mass (see the module's docstring); contacts[i] = 1 where a mesh moved mass i."""
-    first = args.first[0]
-    after, clear, bounds, closed, friction, cell_state = (args.after, args.clear, args.bounds, args.closed,
-                                                          args.friction, args.cell_state)
-    g = grid_arrays(args)
-    tri, cell = args.tri, args.cell
-    count = args.count
+def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, near_count, near, bounds, closed,
+               friction, cell_state, tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims,
+               cell_offset, margin, vertex_normals, tri_vertices, edge_normals):
+    """Every mesh on the free masses i0..i1-1 (see the module's docstring); contacts[i] = 1 where a mesh moved
+    mass i. A mass reads and writes only its own rows: any split of the masses gives the same bytes. MeshArgs
+    comes as its arrays, which a share on numba's threads can take."""
+    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin)
+    normals = (vertex_normals, tri_vertices, edge_normals)
     point = np.empty(3)
     normal = np.empty(3)
-    for i in range(x.shape[0]):
+    dist = np.empty(NEAR)
+    for i in range(i0, i1):
         if pinned[i]:
             continue
         for m in range(count):
@@ -289,24 +129,34 @@ def collide_meshes(x, x_last, pinned, args, contacts):
                     (moved and _overlaps(bounds, m, ax, ay, az, xx, xy, xz, pad))):
                 continue
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
+            listed = 0  # triangles the ball lists, where it holds every point of the paths
             if not first and radius > 0.0:
-                # every point of the paths within `radius` of where a query found nothing near: no crossing
                 r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2, (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2,
                          (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
                 if r2 < radius * radius:
-                    if closed[m] and _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE:
-                        if push_out(args, m, x, i, point, normal):
-                            contacts[i] = 1
-                    continue
-            clear[m, i, 3] = -1.0
-            if moved and first_crossing(g, m, ax, ay, az, sx, sy, sz)[0] >= 0:
-                sx, sy, sz = ax, ay, az  # the stretch limit pulled it through: it came from where the pass left it
+                    listed = near_count[m, i]
+                    if listed == 0:  # where a query found nothing near: no crossing
+                        if closed[m] and _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE:
+                            if push_out(g, normals, m, x, i, point, normal):
+                                contacts[i] = 1
+                        continue
+            if listed == 0:
+                clear[m, i, 3] = -1.0
+            ball = (cx, cy, cz, radius * radius)
+            read_grid = crossed = False
+            if moved:
+                t, _, _, grid = _crossing(g, near, listed, ball, m, i, ax, ay, az, sx, sy, sz)
+                read_grid |= grid
+                if t >= 0:
+                    sx, sy, sz = ax, ay, az  # the stretch limit pulled it through: it came from where the pass left it
             keep = 1.0 - friction[m]
             for crossing in range(MAX_CROSSINGS):
-                t, _, room = first_crossing(g, m, sx, sy, sz, xx, xy, xz)
+                t, _, room, grid = _crossing(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                read_grid |= grid
                 if t < 0:
                     if crossing == 0 and room > 0.0:
                         clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
+                        near_count[m, i] = 0
                     break
                 px, py, pz, nx, ny, nz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
                 d_now = (xx - px) * nx + (xy - py) * ny + (xz - pz) * nz
@@ -316,15 +166,52 @@ def collide_meshes(x, x_last, pinned, args, contacts):
                 xy = sy + keep * (xy - d_now * ny + side * SURFACE_OFFSET * ny - sy)
                 xz = sz + keep * (xz - d_now * nz + side * SURFACE_OFFSET * nz - sz)
                 contacts[i] = 1
+                crossed = True
             else:
-                if first_crossing(g, m, sx, sy, sz, xx, xy, xz)[0] >= 0:
+                t, _, _, grid = _crossing(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                read_grid |= grid
+                if t >= 0:
                     xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
             x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
+            if crossed and read_grid:  # resting on the mesh: list the triangles about it for the next passes
+                listed, room = gather_near(g, m, xx, xy, xz, near[m, i], dist)
+                if room > 0.0:
+                    clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
+                    near_count[m, i] = listed
             if closed[m]:
                 state = _cell_state(cell_state, g, m, xx, xy, xz)
                 if state == INSIDE or (first and state == OCCUPIED):
-                    if push_out(args, m, x, i, point, normal):
+                    if push_out(g, normals, m, x, i, point, normal):
                         contacts[i] = 1
-    for i in range(x.shape[0]):
+    for i in range(i0, i1):
         after[i, 0], after[i, 1], after[i, 2] = x[i, 0], x[i, 1], x[i, 2]
+
+
+@njit(cache=True, inline="always")
+def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
+    """mesh_range over every mass, in `chunks` threads' shares where this is inlined into a parallel function
+    (each share BLOCKS blocks of masses taken in turn, so that no thread gets the whole contact region)."""
+    n = x.shape[0]
+    shares = chunks if n >= SHARED_MIN_MASSES else 1
+    blocks = BLOCKS * shares
+    first, count, after, clear, near_count, near = (args.first[0], args.count, args.after, args.clear,
+                                                    args.near_count, args.near)
+    bounds, closed, friction, cell_state = args.bounds, args.closed, args.friction, args.cell_state
+    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin = grid_arrays(args)
+    vertex_normals, tri_vertices, edge_normals = args.vertex_normals, args.tri_vertices, args.edge_normals
+    for part in prange(shares):
+        for b in range(part, blocks, shares):
+            mesh_range(x=x, x_last=x_last, pinned=pinned, contacts=contacts, i0=n * b // blocks,
+                       i1=n * (b + 1) // blocks, first=first, count=count, after=after, clear=clear,
+                       near_count=near_count, near=near, bounds=bounds, closed=closed, friction=friction,
+                       cell_state=cell_state, tri=tri, cell_planes=cell_planes, cell_spheres=cell_spheres,
+                       cell_start=cell_start, cell_tris=cell_tris, lo=lo, cell=cell, dims=dims,
+                       cell_offset=cell_offset, margin=margin, vertex_normals=vertex_normals,
+                       tri_vertices=tri_vertices, edge_normals=edge_normals)
     args.first[0] = False
+
+
+@njit(cache=True)
+def collide_meshes(x, x_last, pinned, args, contacts):
+    """collide_meshes_shared on one thread."""
+    collide_meshes_shared(x, x_last, pinned, args, contacts, 1)

@@ -59,7 +59,7 @@ def apply_corrections(x, x_last, args, chunks):
                                                         args.colliders.spheres, args.colliders.meshes, motion,
                                                         args.colliders.contacts)
         else:
-            counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders)
+            counters[OBJECT_CONTACTS] += collide(x, x_last, args.pinned, args.colliders, chunks)
     if args.stretch_limit:
         args.last_corrected[0] = stretch_pass_shared(x, args.pinned, args.stretch, chunks)
         counters[CONSTRAINT_CORRECTIONS] += args.last_corrected[0]
@@ -106,31 +106,28 @@ def verlet_substeps_parallel(count, chunks, x, x_last, y, y_last, springs, corre
     return _run(count, chunks, x, x_last, y, y_last, springs, corrections)
 
 
-CALLEE_FILES = ("atomics.py", "bucket_walk.py", "collisions.py", "constraint.py", "mesh_collisions.py", "motion.py",
-                "own_box.py", "paths.py", "self_collision.py", "springs.py", "surface.py", "wind.py")
-
-
 def _drop_stale_cache() -> None:
-    """numba keys a cached function on its own source file only, yet the kernels it calls are compiled into
-    it: after an edit to one of their files, drop these functions' caches so they are rebuilt from the new
-    code (self_collide too: a stale one once timed the previous own_box.py). (Each argument NamedTuple lives
-    in the file of the kernels that read it, so an edit to its fields invalidates them too.)"""
+    """numba keys a cached function on its own source file only, yet the kernels it calls from other files are
+    compiled into it (the substep loop inlines most of this package). So after an edit to any file here, every
+    cached kernel of the package is dropped and rebuilt from the new code: a stale one once timed the previous
+    own_box.py. A digest of the package's sources, kept beside the caches, tells when."""
     here = Path(__file__).parent
-    kernels = (correct, verlet_substeps, verlet_substeps_parallel, self_collide)
-    named = ",".join(kernel.__name__ for kernel in kernels).encode()  # a kernel added here is flushed once too
-    digest = hashlib.sha256(b"".join((here / name).read_bytes() for name in CALLEE_FILES) + named).hexdigest()
-    stamp = here / "__pycache__" / "substeps.callees"
+    sources = sorted(here.glob("*.py"))
+    digest = hashlib.sha256(b"".join(path.name.encode() + path.read_bytes() for path in sources)).hexdigest()
+    caches = Path(correct._cache._cache_path)  # __pycache__ here, or its mirror under NUMBA_CACHE_DIR
+    stamp = caches / "kernels.sources"
     try:
         if stamp.read_text() == digest:
             return
     except OSError:
         pass
-    for kernel in kernels:
-        kernel._cache.flush()
     try:
-        stamp.parent.mkdir(exist_ok=True)
+        caches.mkdir(parents=True, exist_ok=True)
+        for path in caches.iterdir():
+            if path.suffix in (".nbi", ".nbc"):
+                path.unlink(missing_ok=True)
         stamp.write_text(digest)
-    except OSError:  # read-only install: flushed (and recompiled) on every import, still correct
+    except OSError:  # read-only install: the caches are what was installed with these sources
         pass
 
 

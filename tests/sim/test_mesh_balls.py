@@ -1,0 +1,110 @@
+"""The shortcuts of the mesh pass give the grid's answers: a resting mass's ball lists every triangle within it,
+a path inside the ball crosses what the grid says it crosses, and the pass on threads gives one thread's bytes."""
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+import trimesh
+
+from sim import Simulator, build_model
+from sim.kernels.mesh_query import NEAR, TIE, first_crossing, gather_near, grid_arrays, listed_crossing
+from sim.mesh_grid import build_mesh, mesh_args
+
+
+def bumpy_rock(subdivisions: int = 4, seed: int = 0):
+    """A closed, non-convex icosphere of radius about 0.3 about (0.5, 0.3, 0.5), bumped along its normals."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.3)
+    rng = np.random.default_rng(seed)
+    vertices = np.asarray(sphere.vertices)
+    vertices = vertices * (1.0 + 0.08 * np.sin(7 * vertices[:, [0]] / 0.3) * np.cos(5 * vertices[:, [2]] / 0.3)
+                           + rng.normal(0.0, 0.004, (len(vertices), 1)))
+    return vertices + [0.5, 0.3, 0.5], np.asarray(sphere.faces)
+
+
+@pytest.fixture(scope="module")
+def rock_args():
+    vertices, triangles = bumpy_rock()
+    mesh = build_mesh(vertices, triangles, 0.3)
+    return mesh, mesh_args([mesh], 1)
+
+
+def surface_points(mesh, count, spread, seed):
+    """Points within about `spread` of the surface, on both sides."""
+    rng = np.random.default_rng(seed)
+    points, _ = trimesh.sample.sample_surface(trimesh.Trimesh(mesh.vertices, mesh.sorted_triangles), count,
+                                              seed=seed)
+    return points + rng.normal(0.0, spread, points.shape)
+
+
+def distances_to_every_triangle(mesh, point):
+    corners = mesh.vertices[mesh.sorted_triangles]
+    closest = trimesh.triangles.closest_point(corners, np.repeat(point[None], len(corners), axis=0))
+    return np.linalg.norm(closest - point, axis=1)
+
+
+def test_a_ball_lists_every_triangle_that_comes_within_it(rock_args):
+    mesh, args = rock_args
+    g = grid_arrays(args)
+    row, dist = np.zeros(NEAR, dtype=np.int64), np.empty(NEAR)
+    balls = 0
+    for p in surface_points(mesh, 60, 0.3 * mesh.cell, seed=1):
+        count, radius = gather_near(g, 0, p[0], p[1], p[2], row, dist)
+        assert 0 <= count <= NEAR
+        if radius <= 0.0:
+            continue
+        balls += 1
+        within = set(np.flatnonzero(distances_to_every_triangle(mesh, p) < radius).tolist())
+        assert within <= set(row[:count].tolist())  # brute force over all the mesh's triangles
+        assert radius <= 0.5 * mesh.cell
+    assert balls >= 50  # nearly every point near the surface gets a ball
+
+
+def test_a_path_inside_a_ball_crosses_what_the_grid_says(rock_args):
+    mesh, args = rock_args
+    g = grid_arrays(args)
+    rng = np.random.default_rng(2)
+    near = np.zeros((1, 1, NEAR), dtype=np.int64)
+    dist = np.empty(NEAR)
+    compared = crossed = 0
+    for p in surface_points(mesh, 80, 0.2 * mesh.cell, seed=3):
+        count, radius = gather_near(g, 0, p[0], p[1], p[2], near[0, 0], dist)
+        if radius <= 0.0:
+            continue
+        for _ in range(20):
+            ends = []
+            while len(ends) < 2:  # uniform in the ball, its edge included: the hardest case
+                q = p + rng.uniform(-radius, radius, 3)
+                if np.linalg.norm(q - p) < radius * (1 - 1e-9):
+                    ends.append(q)
+            s, x = ends
+            listed = listed_crossing(args.tri, near, count, 0, 0, *s, *x)
+            if listed[0] == TIE:
+                continue
+            grid = first_crossing(g, 0, *s, *x)
+            assert listed == grid[:2]
+            compared += 1
+            crossed += listed[0] >= 0
+    assert compared > 1000 and crossed > 100  # many paths, a good share through the surface
+
+
+def test_the_mesh_pass_on_threads_gives_one_threads_bytes(make_scene):
+    vertices, triangles = bumpy_rock(subdivisions=3)
+    scene = make_scene(cloth={"num_width_points": 32, "num_height_points": 32},
+                       simulation={"self_collision": False})
+    scene = dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}])
+    model = build_model(scene, None, [(vertices, triangles)])
+    threads = numba.get_num_threads()
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)  # every core, even in a test worker given one
+    try:
+        one, many = Simulator(model, parallel=False), Simulator(model, parallel=True)
+        assert many.integrator.chunks > 1 or numba.config.NUMBA_NUM_THREADS == 1
+        contacts = 0
+        for _ in range(60):
+            one.advance(model.substeps)
+            many.advance(model.substeps)
+            assert one.state.positions.tobytes() == many.state.positions.tobytes()
+            contacts += one.integrator.counters[1]
+    finally:
+        numba.set_num_threads(threads)
+    assert contacts > 0
