@@ -73,7 +73,7 @@ def collide(x, x_last, pinned, colliders, chunks):
     if colliders.meshes.count > 0:
         if chunks > 1:
             collide_meshes_shared(x, x_last, pinned, colliders.meshes, contacts, chunks)
-        else:  # a call, not the shares inlined: inlined into the one-thread substep loop they cost it 1.2x
+        else:  # one thread: a plain call, no shares
             collide_meshes(x, x_last, pinned, colliders.meshes, contacts)
     touched = 0
     for i in range(contacts.shape[0]):
