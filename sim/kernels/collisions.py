@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from sim.kernels.mesh_collisions import MeshArgs, collide_meshes, collide_meshes_shared
+from sim.kernels.mesh_collisions import MeshArgs, collide_meshes_shared
 from sim.kernels.surface import SURFACE_OFFSET
 
 
@@ -71,10 +71,7 @@ def collide(x, x_last, pinned, colliders, chunks):
     contacts = colliders.contacts
     collide_objects(x, x_last, pinned, colliders.planes, colliders.spheres, contacts)
     if colliders.meshes.count > 0:
-        if chunks > 1:
-            collide_meshes_shared(x, x_last, pinned, colliders.meshes, contacts, chunks)
-        else:  # one thread: a plain call, no shares
-            collide_meshes(x, x_last, pinned, colliders.meshes, contacts)
+        collide_meshes_shared(x, x_last, pinned, colliders.meshes, contacts, chunks)
     touched = 0
     for i in range(contacts.shape[0]):
         touched += contacts[i]

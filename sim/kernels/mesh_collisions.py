@@ -190,10 +190,11 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
 @njit(cache=True, inline="always")
 def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
     """mesh_range over every mass, in `chunks` threads' shares where this is inlined into a parallel function
-    (each share BLOCKS blocks of masses taken in turn, so that no thread gets the whole contact region)."""
+    (each share BLOCKS blocks of masses taken in turn, so that no thread gets the whole contact region; one
+    thread takes every mass in one call)."""
     n = x.shape[0]
     shares = chunks if n >= SHARED_MIN_MASSES else 1
-    blocks = BLOCKS * shares
+    blocks = BLOCKS * shares if shares > 1 else 1
     first, count, after, clear, near_count, near = (args.first[0], args.count, args.after, args.clear,
                                                     args.near_count, args.near)
     bounds, closed, friction, cell_state = args.bounds, args.closed, args.friction, args.cell_state

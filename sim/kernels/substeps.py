@@ -24,7 +24,7 @@ from numba import njit
 from sim.kernels.collisions import Colliders, collide
 from sim.kernels.constraint import StretchTables, stretch_pass_shared
 from sim.kernels.motion import MotionArgs, collide_moving, move
-from sim.kernels.self_collision import SelfCollisionArgs, self_collide, self_collision_pass
+from sim.kernels.self_collision import SelfCollisionArgs, self_collision_pass
 from sim.kernels.springs import PAD, forces_verlet_blocks, to_planes_row
 from sim.kernels.wind import wind_forces
 
