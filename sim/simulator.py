@@ -50,17 +50,26 @@ def collider_poses(model, t: float):
     return names, np.array(poses)
 
 
-def escape_radius(model, sim_time: float) -> float:
-    """How far from its start any mass of a healthy run can be: ten times the scene's size, plus free fall."""
+def scene_extent(model) -> float:
+    """The scene's size about the cloth's centre: the cloth, each collider, and how far a path may take it.
+    Static, so computed once per run (over a scanned mesh's vertices it costs a millisecond or more)."""
+    centre = model.rest_positions.mean(0)
     extent = max(model.width, model.height)
     for s in model.spheres:
-        extent = max(extent, float(np.linalg.norm(s[:3] - model.rest_positions.mean(0))) + s[3])
+        extent = max(extent, float(np.linalg.norm(s[:3] - centre)) + s[3])
     for p in model.planes:
-        extent = max(extent, float(np.linalg.norm(p[:3] - model.rest_positions.mean(0))))
+        extent = max(extent, float(np.linalg.norm(p[:3] - centre)))
     for mesh in model.meshes:
-        extent = max(extent, float(np.linalg.norm(mesh.vertices - model.rest_positions.mean(0), axis=1).max()))
+        extent = max(extent, float(np.linalg.norm(mesh.vertices - centre, axis=1).max()))
     if model.paths.count:  # a moving object or pin may take the cloth as far as its path goes
         extent += float(np.abs(model.paths.offsets).sum(axis=1).max(initial=0.0))
+    return extent
+
+
+def escape_radius(model, sim_time: float, extent: float | None = None) -> float:
+    """How far from its start any mass of a healthy run can be: ten times the scene's size (scene_extent,
+    computed here unless given), plus free fall."""
+    extent = scene_extent(model) if extent is None else extent
     fall = 0.5 * float(np.linalg.norm(model.gravity)) * (sim_time + 1.0) ** 2
     return 10.0 * extent + 2.0 * fall
 
@@ -74,6 +83,7 @@ class Simulator:
         self._scratch = State.at_rest(model)
         self._normals = np.zeros_like(self.state.positions)
         self._centre = model.rest_positions.mean(axis=0)
+        self._extent = scene_extent(model)
         self.substeps_done = 0
 
     def warm_up(self) -> float:
@@ -112,7 +122,7 @@ class Simulator:
         far = farthest_from(s.positions, self._centre)
         if not np.isfinite(far):
             raise SimulationDiverged(index, "positions are no longer finite")
-        if far > escape_radius(m, sim_time):
+        if far > escape_radius(m, sim_time, self._extent):
             raise SimulationDiverged(index, f"a mass is {far:.3g} m from the cloth's start")
         vertex_normals(s.positions, m.triangles, self._normals)
         counters = self.integrator.counters
