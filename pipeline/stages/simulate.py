@@ -36,6 +36,7 @@ class RunResult:
     diverged: SimulationDiverged | None = None  # the first bad frame and why, when status is DIVERGED
     warm_up_s: float = 0.0  # loading (or compiling) the kernels, before frame 0: not in any frame's wall time
     log_s: float = 0.0  # spent in the writer's write_frame calls (inline: encoding, compressing, writing)
+    meshes_s: float = 0.0  # building the mesh colliders' grids, before frame 0 (the files were read with the scene)
 
 
 def versions() -> dict:
@@ -89,7 +90,9 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
     closed with the run's status; a diverged run keeps the frames before the first bad one. I/O errors
     propagate."""
     integrator = integrator_of(scene, integrator)
+    started = time.perf_counter()
     meshes = prepare_meshes(scene, scene_meshes(scene))  # the files read (and grids built) once
+    meshes_s = time.perf_counter() - started if meshes else 0.0
     if substeps is None and choice is None:
         choice = resolve_substeps(scene, source, integrator, frames, meshes)
     if substeps is None and choice is not None:
@@ -122,4 +125,4 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
                   f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
     if writer is not None:
         writer.close(status, reason, warm_up_s)
-    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s)
+    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s, meshes_s)

@@ -6,8 +6,10 @@ Per free mass, after the planes and spheres, for each mesh in the scene's order:
   side it came from, then friction, in the plane's own arithmetic (a floor of two triangles is the `plane`
   scene). The corrected path is tested again, for the next triangle at a concave fold (MAX_CROSSINGS times,
   then the mass stays where it was): open meshes work from both sides and nothing tunnels at any speed;
-- the stretch limit moves masses after this pass, so the path also starts where the last pass left the mass
-  (`after`): a mass the limit pulled through a triangle is treated as coming from that side;
+- the stretch limit moves masses after this pass, and sim.kernels.mesh_hold then undoes any of its moves
+  that cross a triangle and sets `after` to where each mass ends the substep. Where something else moved a
+  mass since (a moving mesh's frame changes), the path also starts where the last pass left it (`after`): a
+  mass pulled through a triangle is treated as coming from that side;
 - a closed mesh knows its inside by angle-weighted pseudo-normals (Baerentzen and Aanaes 2005): a mass in a
   grid cell that lies wholly inside, or, on the first pass, any mass inside, goes out to the nearest surface
   point.
@@ -79,7 +81,7 @@ def _cell_state(cell_state, g, m, px, py, pz):
 
 
 @njit(cache=True, inline="always")
-def _overlaps(b, m, sx, sy, sz, xx, xy, xz, pad):
+def overlaps(b, m, sx, sy, sz, xx, xy, xz, pad):
     """Whether the box of s and x comes within pad of mesh m's box b[m]."""
     return not (max(sx, xx) < b[m, 0] - pad or min(sx, xx) > b[m, 3] + pad or
                 max(sy, xy) < b[m, 1] - pad or min(sy, xy) > b[m, 4] + pad or
@@ -87,16 +89,16 @@ def _overlaps(b, m, sx, sy, sz, xx, xy, xz, pad):
 
 
 @njit(cache=True, inline="always")
-def _in_ball(cx, cy, cz, r2, px, py, pz):
+def in_ball(cx, cy, cz, r2, px, py, pz):
     return (px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2 < r2
 
 
 @njit(cache=True, inline="always")
-def _crossing(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
+def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
     """first_crossing, answered from mass i's ball where it lists `listed` > 0 triangles and holds the path:
     (triangle, fraction, clearance, whether the grid was read); the list gives no clearance (-1)."""
     cx, cy, cz, r2 = ball
-    if listed > 0 and _in_ball(cx, cy, cz, r2, sx, sy, sz) and _in_ball(cx, cy, cz, r2, xx, xy, xz):
+    if listed > 0 and in_ball(cx, cy, cz, r2, sx, sy, sz) and in_ball(cx, cy, cz, r2, xx, xy, xz):
         t, f = listed_crossing(g[0], near, listed, m, i, sx, sy, sz, xx, xy, xz)
         if t != TIE:
             return t, f, -1.0, False
@@ -125,8 +127,8 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
             sx, sy, sz = x_last[i, 0], x_last[i, 1], x_last[i, 2]
             ax, ay, az = after[i, 0], after[i, 1], after[i, 2]
             moved = not first and (ax != sx or ay != sy or az != sz)
-            if not (_overlaps(bounds, m, sx, sy, sz, xx, xy, xz, pad) or
-                    (moved and _overlaps(bounds, m, ax, ay, az, xx, xy, xz, pad))):
+            if not (overlaps(bounds, m, sx, sy, sz, xx, xy, xz, pad) or
+                    (moved and overlaps(bounds, m, ax, ay, az, xx, xy, xz, pad))):
                 continue
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
             listed = 0  # triangles the ball lists, where it holds every point of the paths
@@ -145,13 +147,13 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
             ball = (cx, cy, cz, radius * radius)
             read_grid = crossed = False
             if moved:
-                t, _, _, grid = _crossing(g, near, listed, ball, m, i, ax, ay, az, sx, sy, sz)
+                t, _, _, grid = crossing_of(g, near, listed, ball, m, i, ax, ay, az, sx, sy, sz)
                 read_grid |= grid
                 if t >= 0:
                     sx, sy, sz = ax, ay, az  # the stretch limit pulled it through: it came from where the pass left it
             keep = 1.0 - friction[m]
             for crossing in range(MAX_CROSSINGS):
-                t, _, room, grid = _crossing(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                t, _, room, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
                 read_grid |= grid
                 if t < 0:
                     if crossing == 0 and room > 0.0:
@@ -168,7 +170,7 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 contacts[i] = 1
                 crossed = True
             else:
-                t, _, _, grid = _crossing(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                t, _, _, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
                 read_grid |= grid
                 if t >= 0:
                     xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from sim.kernels.mesh_collisions import collide_meshes
+from sim.kernels.mesh_hold import hold_meshes
 from sim.kernels.paths import IDENTITY_POSE, POSE_SIZE, PathTable, apply_pose, carry, path_pose, rotate, to_rest
 from sim.kernels.surface import SURFACE_OFFSET
 from sim.mesh_grid import mesh_args
@@ -164,6 +165,26 @@ def collide_moving(x, x_last, pinned, planes, spheres, meshes, motion, contacts)
     for i in range(x.shape[0]):
         touched += contacts[i]
     return touched
+
+
+@njit(cache=True, error_model="numpy")
+def hold_moving(x, pinned, motion):
+    """sim.kernels.mesh_hold after the stretch limit, where meshes move: each mesh in its own frame at t1, where
+    its pass left `after`."""
+    lx, l0 = motion.local[0], motion.local[2]
+    for m in range(motion.mesh_path.shape[0]):
+        q = motion.mesh_path[m]
+        if q < 0:
+            hold_meshes(x, pinned, motion.meshes[m])
+            continue
+        now = motion.path_poses[q, 1]
+        for i in range(x.shape[0]):
+            lx[i, 0], lx[i, 1], lx[i, 2] = to_rest(now, x[i, 0], x[i, 1], x[i, 2])
+            l0[i, 0], l0[i, 1], l0[i, 2] = lx[i, 0], lx[i, 1], lx[i, 2]
+        hold_meshes(lx, pinned, motion.meshes[m])
+        for i in range(x.shape[0]):
+            if lx[i, 0] != l0[i, 0] or lx[i, 1] != l0[i, 1] or lx[i, 2] != l0[i, 2]:
+                x[i, 0], x[i, 1], x[i, 2] = apply_pose(now, lx[i, 0], lx[i, 1], lx[i, 2])
 
 
 def motion_args(model, clock) -> MotionArgs:

@@ -1,5 +1,5 @@
-"""The substep order, defined once: forces and Verlet, then self-collision, objects (planes, then spheres) and
-the stretch limit (apply_corrections).
+"""The substep order, defined once: forces and Verlet, then self-collision, objects (planes, then spheres, then
+meshes) and the stretch limit, which may not pull a mass through a mesh (apply_corrections).
 
 Two paths run it. One step at a time: an integrator moves the masses, then Corrections.apply calls `correct`
 (apply_corrections on one thread); xpbd and implicit take this path too. A run of Verlet substeps in one
@@ -23,7 +23,8 @@ from numba import njit
 
 from sim.kernels.collisions import Colliders, collide
 from sim.kernels.constraint import StretchTables, stretch_pass_shared
-from sim.kernels.motion import MotionArgs, collide_moving, move
+from sim.kernels.mesh_hold import hold_meshes
+from sim.kernels.motion import MotionArgs, collide_moving, hold_moving, move
 from sim.kernels.self_collision import SelfCollisionArgs, self_collision_pass
 from sim.kernels.springs import PAD, forces_verlet_blocks, to_planes_row
 from sim.kernels.wind import wind_forces
@@ -63,6 +64,10 @@ def apply_corrections(x, x_last, args, chunks):
     if args.stretch_limit:
         args.last_corrected[0] = stretch_pass_shared(x, args.pinned, args.stretch, chunks)
         counters[CONSTRAINT_CORRECTIONS] += args.last_corrected[0]
+        if motion.meshes_move:  # the limit may not pull a mass through a mesh (sim.kernels.mesh_hold)
+            hold_moving(x, args.pinned, motion)
+        elif args.colliders.has_objects:
+            hold_meshes(x, args.pinned, args.colliders.meshes)
     motion.clock[0] += 1
 
 

@@ -1,0 +1,79 @@
+"""The stretch limit may not pull a mass through a mesh.
+
+The substep's order is the reference's: collisions, then the stretch limit. Near a sharp feature of a mesh
+(a crown, an ear, a table's rim) the limit pulls a mass that the mesh pass had just placed on the surface
+back through it, and the frame is logged with that mass inside: a few per frame, up to a couple of
+millimetres deep, on a 100k-triangle scan. So after the limit, each mass it moved is tested on its way from
+where the mesh pass left it (`after`) to where the limit put it. Where that move crosses a triangle, the mass
+goes to the triangle's plane, SURFACE_OFFSET back on the side it came from, without friction (the limit's
+move is a correction, not a slide along the surface); the corrected move is tested again, as in the pass
+(MAX_CROSSINGS times, then the mass goes back to where the pass left it).
+
+`after` then holds where each mass ends the substep, so the next pass starts every path at the mass's last
+position. Planes and spheres keep the reference's rule: a `plane` scene and a floor of two triangles give the
+same trajectory wherever the limit does not pull a mass through the floor.
+"""
+from numba import njit
+
+from sim.kernels.mesh_collisions import MAX_CROSSINGS, crossing_of, in_ball, overlaps
+from sim.kernels.mesh_query import grid_arrays
+from sim.kernels.surface import SURFACE_OFFSET
+
+
+@njit(cache=True, fastmath=False)
+def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds, tri, cell_planes, cell_spheres,
+               cell_start, cell_tris, lo, cell, dims, cell_offset, margin):
+    """Masses i0..i1-1 (see the module's docstring). Returns how many it moved."""
+    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin)
+    held = 0
+    for i in range(i0, i1):
+        sx, sy, sz = after[i, 0], after[i, 1], after[i, 2]
+        xx, xy, xz = x[i, 0], x[i, 1], x[i, 2]
+        if pinned[i] or (sx == xx and sy == xy and sz == xz):
+            continue  # the limit left it where the pass did
+        moved = False
+        for m in range(count):
+            if not overlaps(bounds, m, sx, sy, sz, xx, xy, xz, cell[m]):
+                continue
+            cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
+            r2 = radius * radius
+            listed = near_count[m, i] if radius > 0.0 else 0
+            if (radius > 0.0 and listed == 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
+                    and in_ball(cx, cy, cz, r2, xx, xy, xz)):
+                continue  # the move lies in a ball that holds no point of the mesh
+            ball = (cx, cy, cz, r2)
+            for _ in range(MAX_CROSSINGS):
+                t, _, _, _ = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                if t < 0:
+                    break
+                px, py, pz, nx, ny, nz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
+                d_now = (xx - px) * nx + (xy - py) * ny + (xz - pz) * nz
+                d_last = (sx - px) * nx + (sy - py) * ny + (sz - pz) * nz
+                side = 1.0 if d_last >= 0.0 else -1.0
+                xx = xx - d_now * nx + side * SURFACE_OFFSET * nx
+                xy = xy - d_now * ny + side * SURFACE_OFFSET * ny
+                xz = xz - d_now * nz + side * SURFACE_OFFSET * nz
+                moved = True
+            else:
+                t, _, _, _ = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                if t >= 0:
+                    xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: back where the pass left it
+        if moved:
+            x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
+            held += 1
+    for i in range(i0, i1):
+        after[i, 0], after[i, 1], after[i, 2] = x[i, 0], x[i, 1], x[i, 2]
+    return held
+
+
+@njit(cache=True, inline="always")
+def hold_meshes(x, pinned, args):
+    """hold_range over every mass and every mesh of MeshArgs `args` (on one thread: the limit moves few
+    masses). Returns how many it moved."""
+    if args.count == 0:
+        return 0
+    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin = grid_arrays(args)
+    return hold_range(x=x, pinned=pinned, i0=0, i1=x.shape[0], count=args.count, after=args.after,
+                      clear=args.clear, near_count=args.near_count, near=args.near, bounds=args.bounds, tri=tri,
+                      cell_planes=cell_planes, cell_spheres=cell_spheres, cell_start=cell_start,
+                      cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin)
