@@ -8,6 +8,7 @@ winding number per enclosed region.
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -244,8 +245,19 @@ def plane_margin(mesh: MeshCollider) -> float:
     return 64.0 * 2.0 ** -24 * reach + 1e-12
 
 
-def mesh_args(meshes, num_masses: int) -> MeshArgs:
-    """The kernel's arguments for these MeshColliders (none: an empty set of the same types)."""
+_STATIC_KEPT = 8  # the static parts of this many sets of meshes are kept (the run's simulator and its warm-up
+_static_parts: OrderedDict = OrderedDict()  # spare share them: building them took 65 ms at 100k triangles)
+
+
+def _static_mesh_args(meshes: tuple) -> dict:
+    """The fields of MeshArgs the kernels only read, for these MeshColliders, built once per set and shared by
+    every simulator of it (each keeps its own scratch). Left writeable: numba types a read-only array apart,
+    which would compile the substep loop twice."""
+    key = tuple(id(m) for m in meshes)
+    kept = _static_parts.get(key)
+    if kept is not None and all(a is b for a, b in zip(kept[0], meshes)):
+        _static_parts.move_to_end(key)
+        return kept[1]
     tri_offset = np.cumsum([0] + [m.num_triangles for m in meshes])
     vertex_offset = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
     cell_offset = np.cumsum([0] + [m.cell_state.size for m in meshes])
@@ -255,7 +267,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         return np.ascontiguousarray(np.concatenate(arrays) if arrays else np.zeros(shape, dtype), dtype=dtype)
 
     starts = [m.cell_start[:-1] + entry_offset[k] for k, m in enumerate(meshes)] + [entry_offset[-1:]]
-    return MeshArgs(
+    static = dict(
         count=len(meshes),
         tri=cat([m.tri for m in meshes], (0, TRI_COLUMNS), np.float64),
         tri_vertices=cat([m.sorted_triangles + vertex_offset[k] for k, m in enumerate(meshes)], (0, 3), np.int64),
@@ -274,9 +286,20 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),
                    np.float64),
         friction=np.array([m.friction for m in meshes], dtype=np.float64),
-        closed=np.array([m.closed for m in meshes], dtype=np.bool_),
-        after=np.zeros((num_masses if meshes else 1, 3)),
-        clear=np.full((len(meshes), num_masses if meshes else 1, 4), -1.0),
-        near_count=np.zeros((len(meshes), num_masses if meshes else 1), dtype=np.int64),
-        near=np.zeros((len(meshes), num_masses if meshes else 1, NEAR), dtype=np.int64),
-        first=np.ones(1, dtype=np.bool_))
+        closed=np.array([m.closed for m in meshes], dtype=np.bool_))
+    _static_parts[key] = (meshes, static)  # the meshes held too, so that their ids stay theirs
+    while len(_static_parts) > _STATIC_KEPT:
+        _static_parts.popitem(last=False)
+    return static
+
+
+def mesh_args(meshes, num_masses: int) -> MeshArgs:
+    """The kernel's arguments for these MeshColliders (none: an empty set of the same types)."""
+    meshes = tuple(meshes)
+    n = num_masses if meshes else 1
+    return MeshArgs(**_static_mesh_args(meshes),
+                    after=np.zeros((n, 3)),
+                    clear=np.full((len(meshes), n, 4), -1.0),
+                    near_count=np.zeros((len(meshes), n), dtype=np.int64),
+                    near=np.zeros((len(meshes), n, NEAR), dtype=np.int64),
+                    first=np.ones(1, dtype=np.bool_))
