@@ -163,16 +163,16 @@ def run(args) -> int:
         print(f"clothsim simulate: {note}", file=sys.stderr)
 
     simulated = max(result.frames_written - 1, 0) / fps
-    solving = wall - result.warm_up_s - result.meshes_s
+    solving = wall - result.warm_up_s - result.setup_s
     rtf = simulated / solving if solving > 0 else float("inf")
     if result.reason:
         print(f"clothsim simulate: {result.status}: {result.reason}", file=sys.stderr)
     picked = f", {result.model.substeps} substeps chosen by auto" if choice is not None else ""
     # Writing inline, the log's share is measured exactly; on the writer thread only the hand-over is.
     log_share = f", {100 * result.log_s / solving:.1f} % of it writing the log" if solving > 0 else ""
-    grids = f" and {result.meshes_s:.2f} s building the mesh grids" if result.meshes_s else ""
+    built = "the model and its mesh grids" if result.model.meshes else "the model"
     print(f"{target.result_path or target.writing}: {result.frames_written} frames, {simulated:.3f} s simulated in {wall:.2f} s wall "
-          f"({rtf:.2f}x real time{picked}{log_share}, after {result.warm_up_s:.2f} s loading the kernels{grids}), "
+          f"({rtf:.2f}x real time{picked}{log_share}, after {result.setup_s:.2f} s building {built} and {result.warm_up_s:.2f} s loading the kernels), "
           f"{target.size_bytes / 1e6:.2f} MB")
     code = EXIT_CODES.get(result.status, 0)
     if view is not None and view.stuck:  # rerun would wait at exit for the viewer that takes nothing: leave now

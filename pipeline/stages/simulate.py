@@ -36,7 +36,8 @@ class RunResult:
     diverged: SimulationDiverged | None = None  # the first bad frame and why, when status is DIVERGED
     warm_up_s: float = 0.0  # loading (or compiling) the kernels, before frame 0: not in any frame's wall time
     log_s: float = 0.0  # spent in the writer's write_frame calls (inline: encoding, compressing, writing)
-    meshes_s: float = 0.0  # building the mesh colliders' grids, before frame 0 (the files were read with the scene)
+    setup_s: float = 0.0  # building the model, its mesh grids and the simulator, and writing the log's header:
+    # before frame 0, like warm_up_s and apart from it (a scene's mesh files were read with the scene)
 
 
 def versions() -> dict:
@@ -92,7 +93,6 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
     integrator = integrator_of(scene, integrator)
     started = time.perf_counter()
     meshes = prepare_meshes(scene, scene_meshes(scene))  # the files read (and grids built) once
-    meshes_s = time.perf_counter() - started if meshes else 0.0
     if substeps is None and choice is None:
         choice = resolve_substeps(scene, source, integrator, frames, meshes)
     if substeps is None and choice is not None:
@@ -104,6 +104,7 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         writer.write_header(scene, solver_settings(model, integrator, choice), source, versions(),
                             model.num_width_points, model.num_height_points, model.triangles, model.uvs,
                             model.pinned_indices, [(m.vertices, m.triangles, m.closed) for m in model.meshes])
+    setup_s = time.perf_counter() - started - warm_up_s
     status, reason, written, diverged, log_s = COMPLETE, "", 0, None, 0.0
     try:
         for frame in simulator.frames(frames):
@@ -125,4 +126,4 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
                   f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
     if writer is not None:
         writer.close(status, reason, warm_up_s)
-    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s, meshes_s)
+    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s, setup_s)

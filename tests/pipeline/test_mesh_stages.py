@@ -3,6 +3,7 @@ render."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -241,3 +242,11 @@ def test_a_usd_mesh_loads_with_its_world_transform_and_polygons_as_triangles(tmp
     assert triangles.tolist() == [[0, 3, 2], [0, 2, 1]]  # the quad as a fan
     with pytest.raises(SceneError, match=r"mesh\[0\]: Additional properties are not allowed \('colour'"):
         load_scene(write_scene(tmp_path, [{"file": "quad.usda", "friction": 0.2, "colour": "red"}]))
+
+
+def test_the_run_names_the_grids_build_apart_from_its_solving_time(tmp_path, run_cli):
+    result = run_cli("simulate", "table", "--frames", "3", "--out", str(tmp_path / "t.mcap"), "--quiet",
+                     *[a for o in SMALL for a in ("--set", o)])
+    assert result.returncode == 0, result.stderr
+    assert re.search(r"x real time, .*after \d+\.\d\d s building the model and its mesh grids and \d+\.\d\d s "
+                     r"loading the kernels\)", result.stdout), result.stdout
