@@ -180,6 +180,8 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 if room > 0.0:
                     clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
                     near_count[m, i] = listed
+                else:  # near[m, i] no longer holds the old ball's list: that ball goes too (the new point is
+                    clear[m, i, 3] = -1.0  # outside it whenever no ball fits here, so no path reaches it)
             if closed[m]:
                 state = _cell_state(cell_state, g, m, xx, xy, xz)
                 if state == INSIDE or (first and state == OCCUPIED):
