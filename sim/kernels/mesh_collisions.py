@@ -152,13 +152,16 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 if t >= 0:
                     sx, sy, sz = ax, ay, az  # the stretch limit pulled it through: it came from where the pass left it
             keep = 1.0 - friction[m]
-            for crossing in range(MAX_CROSSINGS):
+            for crossing in range(MAX_CROSSINGS + 1):  # one call site of the (inlined) query: a shorter compile
                 t, _, room, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
                 read_grid |= grid
                 if t < 0:
                     if crossing == 0 and room > 0.0:
                         clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
                         near_count[m, i] = 0
+                    break
+                if crossing == MAX_CROSSINGS:
+                    xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
                     break
                 px, py, pz, nx, ny, nz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
                 d_now = (xx - px) * nx + (xy - py) * ny + (xz - pz) * nz
@@ -169,11 +172,6 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 xz = sz + keep * (xz - d_now * nz + side * SURFACE_OFFSET * nz - sz)
                 contacts[i] = 1
                 crossed = True
-            else:
-                t, _, _, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
-                read_grid |= grid
-                if t >= 0:
-                    xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
             x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
             if crossed and read_grid:  # resting on the mesh: list the triangles about it for the next passes
                 listed, room = gather_near(g, m, xx, xy, xz, near[m, i], dist)

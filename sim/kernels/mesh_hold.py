@@ -42,9 +42,12 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds,
                     and in_ball(cx, cy, cz, r2, xx, xy, xz)):
                 continue  # the move lies in a ball that holds no point of the mesh
             ball = (cx, cy, cz, r2)
-            for _ in range(MAX_CROSSINGS):
+            for attempt in range(MAX_CROSSINGS + 1):  # one call site of the (inlined) query: half the compile
                 t, _, _, _ = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
                 if t < 0:
+                    break
+                if attempt == MAX_CROSSINGS:  # a fold it cannot be placed in: back where the pass left it
+                    xx, xy, xz = sx, sy, sz
                     break
                 px, py, pz, nx, ny, nz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
                 d_now = (xx - px) * nx + (xy - py) * ny + (xz - pz) * nz
@@ -54,10 +57,6 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds,
                 xy = xy - d_now * ny + side * SURFACE_OFFSET * ny
                 xz = xz - d_now * nz + side * SURFACE_OFFSET * nz
                 moved = True
-            else:
-                t, _, _, _ = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
-                if t >= 0:
-                    xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: back where the pass left it
         if moved:
             x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
             held += 1
