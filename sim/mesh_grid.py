@@ -8,7 +8,6 @@ winding number per enclosed region.
 """
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +36,8 @@ class MeshCollider:
     cell_start: np.ndarray  # (C + 1,)
     cell_tris: np.ndarray  # (E,)
     cell_state: np.ndarray  # (C,) int8
+    cell_planes: np.ndarray  # (E, 4) float32 (cell_planes), built with the grid: shared by every simulator
+    cell_spheres: np.ndarray  # (E, 4) float32 (cell_spheres)
 
     @property
     def num_triangles(self) -> int:
@@ -218,24 +219,25 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
             if abs(winding_number(vertices, triangles, centre)) > 0.5:
                 state[cells] = INSIDE
     return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
-                        lo, cell, dims, cell_start, cell_tris, state)
+                        lo, cell, dims, cell_start, cell_tris, state, cell_planes(tri, cell_tris),
+                        cell_spheres(vertices, triangles, cell_tris))
 
 
-def cell_planes(mesh: MeshCollider) -> np.ndarray:
+def cell_planes(tri, cell_tris) -> np.ndarray:
     """(E, 4) float32 unit normal and offset n . a of each cell entry's triangle, in cell order."""
-    normal = mesh.tri[:, 3:6]
-    offset = (normal * mesh.tri[:, 0:3]).sum(1)
-    return np.column_stack([normal, offset]).astype(np.float32)[mesh.cell_tris]
+    normal = tri[:, 3:6]
+    offset = (normal * tri[:, 0:3]).sum(1)
+    return np.column_stack([normal, offset]).astype(np.float32)[cell_tris]
 
 
-def cell_spheres(mesh: MeshCollider) -> np.ndarray:
+def cell_spheres(vertices, sorted_triangles, cell_tris) -> np.ndarray:
     """(E, 4) float32 centroid and radius of each cell entry's triangle, in cell order; the radius is rounded
     up and grown by a millionth, beyond the barycentric tolerance of the crossing test."""
-    corners = mesh.vertices[mesh.sorted_triangles]
+    corners = vertices[sorted_triangles]
     centre = corners.mean(axis=1)
     radius = np.linalg.norm(corners - centre[:, None], axis=2).max(axis=1) * (1.0 + 1e-6)
     radius32 = np.nextafter(radius.astype(np.float32), np.float32(np.inf))
-    return np.column_stack([centre.astype(np.float32), radius32]).astype(np.float32)[mesh.cell_tris]
+    return np.column_stack([centre.astype(np.float32), radius32]).astype(np.float32)[cell_tris]
 
 
 def plane_margin(mesh: MeshCollider) -> float:
@@ -245,61 +247,49 @@ def plane_margin(mesh: MeshCollider) -> float:
     return 64.0 * 2.0 ** -24 * reach + 1e-12
 
 
-_STATIC_KEPT = 8  # the static parts of this many sets of meshes are kept (the run's simulator and its warm-up
-_static_parts: OrderedDict = OrderedDict()  # spare share them: building them took 65 ms at 100k triangles)
-
-
-def _static_mesh_args(meshes: tuple) -> dict:
-    """The fields of MeshArgs the kernels only read, for these MeshColliders, built once per set and shared by
-    every simulator of it (each keeps its own scratch). Left writeable: numba types a read-only array apart,
-    which would compile the substep loop twice."""
-    key = tuple(id(m) for m in meshes)
-    kept = _static_parts.get(key)
-    if kept is not None and all(a is b for a, b in zip(kept[0], meshes)):
-        _static_parts.move_to_end(key)
-        return kept[1]
+def mesh_args(meshes, num_masses: int) -> MeshArgs:
+    """The kernel's arguments for these MeshColliders (none: an empty set of the same types). The kernels only
+    read the meshes' tables: a single mesh's own arrays go in as they are, so every simulator of a model shares
+    them (concatenating 100k triangles' tables took 45 ms a simulator); each gets scratch of its own."""
+    meshes = tuple(meshes)
     tri_offset = np.cumsum([0] + [m.num_triangles for m in meshes])
     vertex_offset = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
     cell_offset = np.cumsum([0] + [m.cell_state.size for m in meshes])
     entry_offset = np.cumsum([0] + [m.cell_tris.size for m in meshes])
 
     def cat(arrays, shape, dtype):
-        return np.ascontiguousarray(np.concatenate(arrays) if arrays else np.zeros(shape, dtype), dtype=dtype)
+        joined = arrays[0] if len(arrays) == 1 else np.concatenate(arrays) if arrays else np.zeros(shape, dtype)
+        return np.ascontiguousarray(joined, dtype=dtype)
 
-    starts = [m.cell_start[:-1] + entry_offset[k] for k, m in enumerate(meshes)] + [entry_offset[-1:]]
-    static = dict(
+    def shifted(array, offset):  # indices into the concatenation: the first mesh's stay as they are
+        return array if offset == 0 else array + offset
+
+    starts = [shifted(m.cell_start[:-1], entry_offset[k]) for k, m in enumerate(meshes)] + [entry_offset[-1:]]
+    n = num_masses if meshes else 1
+    return MeshArgs(
         count=len(meshes),
         tri=cat([m.tri for m in meshes], (0, TRI_COLUMNS), np.float64),
-        tri_vertices=cat([m.sorted_triangles + vertex_offset[k] for k, m in enumerate(meshes)], (0, 3), np.int64),
+        tri_vertices=cat([shifted(m.sorted_triangles, vertex_offset[k]) for k, m in enumerate(meshes)], (0, 3),
+                         np.int64),
         vertex_normals=cat([m.vertex_normals for m in meshes], (0, 3), np.float64),
         edge_normals=cat([m.edge_normals for m in meshes], (0, 9), np.float64),
         lo=cat([m.lo[None] for m in meshes], (0, 3), np.float64),
         cell=np.array([m.cell for m in meshes], dtype=np.float64),
         dims=cat([m.dims[None] for m in meshes], (0, 3), np.int64),
         cell_offset=np.ascontiguousarray(cell_offset[:-1], dtype=np.int64),
-        cell_start=np.ascontiguousarray(np.concatenate(starts), dtype=np.int64),
-        cell_tris=cat([m.cell_tris + tri_offset[k] for k, m in enumerate(meshes)], (0,), np.int64),
-        cell_planes=cat([cell_planes(m) for m in meshes], (0, 4), np.float32),
-        cell_spheres=cat([cell_spheres(m) for m in meshes], (0, 4), np.float32),
+        cell_start=np.ascontiguousarray(meshes[0].cell_start if len(meshes) == 1 else np.concatenate(starts),
+                                        dtype=np.int64),
+        cell_tris=cat([shifted(m.cell_tris, tri_offset[k]) for k, m in enumerate(meshes)], (0,), np.int64),
+        cell_planes=cat([m.cell_planes for m in meshes], (0, 4), np.float32),
+        cell_spheres=cat([m.cell_spheres for m in meshes], (0, 4), np.float32),
         margin=np.array([plane_margin(m) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
         bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),
                    np.float64),
         friction=np.array([m.friction for m in meshes], dtype=np.float64),
-        closed=np.array([m.closed for m in meshes], dtype=np.bool_))
-    _static_parts[key] = (meshes, static)  # the meshes held too, so that their ids stay theirs
-    while len(_static_parts) > _STATIC_KEPT:
-        _static_parts.popitem(last=False)
-    return static
-
-
-def mesh_args(meshes, num_masses: int) -> MeshArgs:
-    """The kernel's arguments for these MeshColliders (none: an empty set of the same types)."""
-    meshes = tuple(meshes)
-    n = num_masses if meshes else 1
-    return MeshArgs(**_static_mesh_args(meshes),
-                    after=np.zeros((n, 3)),
-                    clear=np.full((len(meshes), n, 4), -1.0),
-                    near_count=np.zeros((len(meshes), n), dtype=np.int64),
-                    near=np.zeros((len(meshes), n, NEAR), dtype=np.int64),
-                    first=np.ones(1, dtype=np.bool_))
+        closed=np.array([m.closed for m in meshes], dtype=np.bool_),
+        after=np.zeros((n, 3)),
+        clear=np.full((len(meshes), n, 4), -1.0),
+        near_count=np.zeros((len(meshes), n), dtype=np.int64),
+        near=np.zeros((len(meshes), n, NEAR), dtype=np.int64),
+        first=np.ones(1, dtype=np.bool_))

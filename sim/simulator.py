@@ -66,10 +66,9 @@ def scene_extent(model) -> float:
     return extent
 
 
-def escape_radius(model, sim_time: float, extent: float | None = None) -> float:
-    """How far from its start any mass of a healthy run can be: ten times the scene's size (scene_extent,
-    computed here unless given), plus free fall."""
-    extent = scene_extent(model) if extent is None else extent
+def escape_radius(model, sim_time: float, extent: float) -> float:
+    """How far from its start any mass of a healthy run can be: ten times the scene's size (scene_extent),
+    plus free fall."""
     fall = 0.5 * float(np.linalg.norm(model.gravity)) * (sim_time + 1.0) ** 2
     return 10.0 * extent + 2.0 * fall
 

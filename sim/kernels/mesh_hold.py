@@ -60,8 +60,7 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds,
         if moved:
             x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
             held += 1
-    for i in range(i0, i1):
-        after[i, 0], after[i, 1], after[i, 2] = x[i, 0], x[i, 1], x[i, 2]
+        after[i, 0], after[i, 1], after[i, 2] = x[i, 0], x[i, 1], x[i, 2]  # the others are there already
     return held
 
 
