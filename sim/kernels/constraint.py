@@ -24,10 +24,12 @@ MAX_STRETCH = 1.1
 SLOTS = 6  # springs a mass can own (sim.kernels.springs.DIRECTIONS)
 REACH = 3  # a row's block waits until the row before is done this many columns past the block's end
 LINE_GAP = 3  # ... and this many more: the two threads then write no 64-byte cache line both (3 masses: 72 bytes)
-COLUMN_BLOCK = 64  # owners a thread runs between two looks at the row before (and one publication of its own)
-WAVEFRONT = True  # False: the threaded substep loop runs the sequential pass too (same bytes). The wavefront's
-# gain on a quiet machine is not measured yet: at load 5-14 on 2 cores it was 2-12x slower than one thread (a
-# thread spins while the one it waits for has no core), where the thread choice runs the one-thread loop
+COLUMN_BLOCK = 32  # owners a thread runs between two looks at the row before (and one publication of its own)
+WAVEFRONT_MIN_WIDTH = 160  # narrower rows take the sequential pass on the threaded loop too (same bytes)
+# Measured on one captured input of the pass (pinned2, 2 threads against the sequential pass, quiet machine):
+# at 128 masses a row every block size from 8 to 64 was 1.5-2.4x slower than the sequential pass, whose rows
+# then sit in the L2 cache while a wavefront moves each row's lines from one core to the other; at 160 the
+# 32-owner blocks tied or won (1.0x, 1.37x), at 192 and 256 they won 1.4-1.75x (64-owner blocks: 1.05-1.7x)
 
 
 class StretchTables(NamedTuple):
@@ -159,7 +161,7 @@ def wavefront_share(x, pinned, partner, limit, limit2, width, progress, next_row
 def stretch_pass_shared(x, pinned, tables, chunks):
     """stretch_pass, as a wavefront of rows on `chunks` threads when chunks > 1 (inlined into a parallel
     function; elsewhere the shares run one after another, the first taking every row): the same result."""
-    if not WAVEFRONT or chunks <= 1 or tables.progress.shape[0] < 2:
+    if chunks <= 1 or tables.width < WAVEFRONT_MIN_WIDTH or tables.progress.shape[0] < 2:
         return plain_pass(x, pinned, tables.partner, tables.limit, tables.limit2)
     partner, limit, limit2, width = tables.partner, tables.limit, tables.limit2, tables.width
     progress, next_row = tables.progress, tables.next_row

@@ -100,7 +100,7 @@ def test_own_box_layouts_equal_a_full_rebuild(points, seed, squash, buckets, lev
     assert got.tobytes() == want.tobytes()
 
 
-@pytest.mark.parametrize("points", [30, 97, 128])
+@pytest.mark.parametrize("points", [30, 160, 203])
 @pytest.mark.parametrize("chunks", [2, 3])
 def test_the_provot_wavefront_gives_the_sequential_bytes(points, chunks):
     model = model_of("pinned2", points, "false")
