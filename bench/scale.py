@@ -5,8 +5,9 @@ Each kind of run is a worker process (bench/scale_worker.py) holding one simulat
 threads, this tree on one thread (NUMBA_NUM_THREADS=1), and the previous commit (a `git archive` copy of
 BASE_COMMIT, or --base DIR) at its defaults. All start from the same state and compute the same frames; they
 run in segments of a few frames, one worker at a time, in a shuffled order each round (bench.turns' rule,
-across processes), so the machine's drift hits each alike. After the last round their states are compared
-bit for bit: every tree must give the same trajectory.
+across processes), so the machine's drift hits each alike. The ratios are medians over the rounds of each
+round's ratio (a burst of load from elsewhere spoils one round, not the figure). After the last round their
+states are compared bit for bit: every tree must give the same trajectory.
 
 Printed per size and self-collision setting: vertex-substeps per second (masses x substeps / s), the share
 of self-collision, the Provot pass and the rest (one thread, timed on copies of the state after the run), the
@@ -28,8 +29,9 @@ ROOT = Path(__file__).resolve().parent.parent
 WORKER = Path(__file__).resolve().parent / "scale_worker.py"
 BASE_COMMIT = "950c23e"  # main before issue 24
 SIZES = (32, 50, 64, 128, 256, 512)
-# points -> (frames a segment, rounds): segments of 0.1-1 s
-SEGMENTS = {32: (30, 6), 50: (20, 6), 64: (10, 6), 128: (3, 6), 256: (1, 4), 512: (1, 2)}
+# points -> (frames a segment, rounds): segments of 0.1-1 s, enough rounds that the median ratio holds (with 4-6
+# rounds the same tree read 0.63x and 1.65x itself at 256² in two runs minutes apart)
+SEGMENTS = {32: (30, 10), 50: (20, 10), 64: (10, 10), 128: (3, 12), 256: (1, 12), 512: (1, 4)}
 LONG_FRAMES = 30  # the 512² self-collision run's length for its memory figure
 # pinned2's 30 substeps a frame are past the springs' critical step from about 360² on (sim.stability predicts
 # 52 needed at 512²; at 30 the cloth diverges within 2 frames, in every tree): those sizes take this many
@@ -79,11 +81,12 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
         setup = {"scene": "pinned2", "points": points, "self_collision": self_collision, "parallel": None,
                  "substeps": SUBSTEPS.get(points)}
         info = {name: w.ask(setup=setup) for name, w in workers.items()}
-        spent, order, rng = dict.fromkeys(workers, 0.0), list(workers), random.Random(points)
+        rounds_spent, order, rng = {name: [] for name in workers}, list(workers), random.Random(points)
         for _ in range(rounds):
             rng.shuffle(order)
             for name in order:
-                spent[name] += workers[name].ask(frames=frames)["seconds"]
+                rounds_spent[name].append(workers[name].ask(frames=frames)["seconds"])
+        spent = {name: sum(seconds) for name, seconds in rounds_spent.items()}
         digests = {name: w.ask(digest=True)["digest"] for name, w in workers.items()}
         load = os.getloadavg()[0]
         shares = workers["default"].ask(shares=True)
@@ -103,8 +106,11 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
     result.update({
         "vertex_substeps_per_s": {name: work / s for name, s in spent.items()},
         "seconds_per_frame": {name: s / (frames * rounds) for name, s in spent.items()},
-        "over_one_thread": spent["one_thread"] / spent["default"],
-        "over_previous_commit": spent["previous_commit"] / spent["default"],
+        "median_seconds_per_frame": {name: sorted(seconds)[len(seconds) // 2] / frames
+                                     for name, seconds in rounds_spent.items()},
+        "over_one_thread": median_ratio(rounds_spent["one_thread"], rounds_spent["default"]),
+        "over_previous_commit": median_ratio(rounds_spent["previous_commit"], rounds_spent["default"]),
+        "seconds_per_round": rounds_spent,
         "identical_to_previous_commit": len(set(digests.values())) == 1,
         "share_one_thread": {"self_collision": sc / step, "provot": provot / step,
                              "rest": max(0.0, 1.0 - (sc + provot) / step)},
@@ -114,11 +120,19 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
     return result
 
 
+def median_ratio(slower: list, faster: list) -> float:
+    """The median over rounds of slower[r] / faster[r]."""
+    ratios = sorted(a / b for a, b in zip(slower, faster))
+    middle = len(ratios) // 2
+    return ratios[middle] if len(ratios) % 2 else 0.5 * (ratios[middle - 1] + ratios[middle])
+
+
 def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
-    results = {"base_commit": BASE_COMMIT, "load_average_at_start": os.getloadavg()[0], "sizes": {}}
-    print(f"pinned2, this tree at its defaults against one thread and against {BASE_COMMIT}, side by side "
-          f"(load {results['load_average_at_start']:.2f} on {os.cpu_count()} cores)")
-    print(f"{'grid':>5} {'self':>4} {'M vertex-substeps/s':>20} {'1 thread':>9} {BASE_COMMIT:>8} {'x 1 thr':>8} "
+    label = BASE_COMMIT if base is None else base.name
+    results = {"base_commit": label, "load_average_at_start": os.getloadavg()[0], "sizes": {}}
+    print(f"pinned2, this tree at its defaults against one thread and against {label}, side by side "
+          f"(load {results['load_average_at_start']:.2f} on {os.cpu_count()} cores; ratios: medians over rounds)")
+    print(f"{'grid':>5} {'self':>4} {'M vertex-substeps/s':>20} {'1 thread':>9} {label[-8:]:>8} {'x 1 thr':>8} "
           f"{'x prev':>7} {'self-coll':>9} {'provot':>7} {'rest':>6} {'peak MB':>8} {'same':>5} {'load':>5}")
     tree = base or base_tree()
     if True:
@@ -143,11 +157,11 @@ def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
 
 
 def targets(sizes: dict) -> dict:
-    """The issue's figures from one run (seconds per frame at the default threads)."""
+    """The issue's figures from one run (the median round's seconds per frame, at the default threads)."""
     out = {}
 
     def spf(points, on, who="default"):
-        return sizes[str(points)]["on" if on else "off"]["seconds_per_frame"][who]
+        return sizes[str(points)]["on" if on else "off"]["median_seconds_per_frame"][who]
     for points in (128, 256):
         if str(points) in sizes:
             out[f"self-collision on / off, {points}²"] = spf(points, True) / spf(points, False)
