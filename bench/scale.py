@@ -11,7 +11,9 @@ states are compared bit for bit: every tree must give the same trajectory.
 
 Printed per size and self-collision setting: vertex-substeps per second (masses x substeps / s), the share
 of self-collision, the Provot pass and the rest (one thread, timed on copies of the state after the run), the
-peak memory of the default worker, and the two ratios, with the load average. At 512² (at 60 substeps: see
+peak memory of the default worker, the two ratios, the share of the default worker's substeps that its thread
+choice ran on numba's threads (sim.thread_choice; "-" for a tree that does not count them), and the load
+average. At 512² (at 60 substeps: see
 SUBSTEPS) with self-collision the default worker then runs on to frame 30 and reports its peak memory.
 """
 from __future__ import annotations
@@ -82,10 +84,14 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
                  "substeps": SUBSTEPS.get(points)}
         info = {name: w.ask(setup=setup) for name, w in workers.items()}
         rounds_spent, order, rng = {name: [] for name in workers}, list(workers), random.Random(points)
+        threaded_share = None
         for _ in range(rounds):
             rng.shuffle(order)
             for name in order:
-                rounds_spent[name].append(workers[name].ask(frames=frames)["seconds"])
+                answer = workers[name].ask(frames=frames)
+                rounds_spent[name].append(answer["seconds"])
+                if name == "default":
+                    threaded_share = answer.get("threaded_share")
         spent = {name: sum(seconds) for name, seconds in rounds_spent.items()}
         digests = {name: w.ask(digest=True)["digest"] for name, w in workers.items()}
         load = os.getloadavg()[0]
@@ -111,6 +117,7 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
         "over_one_thread": median_ratio(rounds_spent["one_thread"], rounds_spent["default"]),
         "over_previous_commit": median_ratio(rounds_spent["previous_commit"], rounds_spent["default"]),
         "seconds_per_round": rounds_spent,
+        "default_threaded_share": threaded_share,  # of its substeps (warm-up included) on numba's threads
         "identical_to_previous_commit": len(set(digests.values())) == 1,
         "share_one_thread": {"self_collision": sc / step, "provot": provot / step,
                              "rest": max(0.0, 1.0 - (sc + provot) / step)},
@@ -133,7 +140,7 @@ def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
     print(f"pinned2, this tree at its defaults against one thread and against {label}, side by side "
           f"(load {results['load_average_at_start']:.2f} on {os.cpu_count()} cores; ratios: medians over rounds)")
     print(f"{'grid':>5} {'self':>4} {'M vertex-substeps/s':>20} {'1 thread':>9} {label[-8:]:>8} {'x 1 thr':>8} "
-          f"{'x prev':>7} {'self-coll':>9} {'provot':>7} {'rest':>6} {'peak MB':>8} {'same':>5} {'load':>5}")
+          f"{'x prev':>7} {'threads':>7} {'self-coll':>9} {'provot':>7} {'rest':>6} {'peak MB':>8} {'same':>5} {'load':>5}")
     tree = base or base_tree()
     if True:
         for points in sizes:
@@ -141,9 +148,10 @@ def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
                 r = measure(points, self_collision, tree, quick)
                 results["sizes"].setdefault(str(points), {})["on" if self_collision else "off"] = r
                 v, sh = r["vertex_substeps_per_s"], r["share_one_thread"]
+                share = "-" if r["default_threaded_share"] is None else f"{r['default_threaded_share']:.0%}"
                 print(f"{points:>4}² {'on' if self_collision else 'off':>4} {v['default'] / 1e6:20.1f} "
                       f"{v['one_thread'] / 1e6:9.1f} {v['previous_commit'] / 1e6:8.1f} {r['over_one_thread']:8.2f} "
-                      f"{r['over_previous_commit']:7.2f} {sh['self_collision']:9.0%} {sh['provot']:7.0%} "
+                      f"{r['over_previous_commit']:7.2f} {share:>7} {sh['self_collision']:9.0%} {sh['provot']:7.0%} "
                       f"{sh['rest']:6.0%} {r['peak_memory_mb']:8.0f} "
                       f"{'yes' if r['identical_to_previous_commit'] else 'NO':>5} {r['load_average']:5.2f}", flush=True)
                 if "long_run" in r:

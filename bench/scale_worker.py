@@ -5,7 +5,7 @@ Simulator, build_model.
 
 Requests, one JSON line each, answered with one JSON line:
   {"setup": {"scene", "points", "self_collision", "parallel", "substeps"}}  -> {"masses", "substeps", "rss_mb"}
-  {"frames": k}       -> {"seconds"}: k more frames
+  {"frames": k}       -> {"seconds", "threaded_share"}: k more frames; the share of substeps so far on threads
   {"digest": true}    -> {"digest"}: sha256 of the positions and last positions now
   {"shares": true}    -> {"self_collision_s", "provot_s", "substep_s"}: one thread, on copies of the state now
   {"memory": true}    -> {"peak_mb", "rss_mb"}
@@ -97,6 +97,9 @@ def main() -> int:
             for _ in range(request["frames"]):
                 next(run)
             answer = {"seconds": time.perf_counter() - started}
+            done = getattr(getattr(sim.integrator, "thread_choice", None), "substeps_run", None)
+            if done:  # a tree whose thread choice counts (not 950c23e's)
+                answer["threaded_share"] = done[True] / max(1, done[True] + done[False])
         elif "digest" in request:
             h = hashlib.sha256(sim.state.positions.tobytes())
             h.update(sim.state.last_positions.tobytes())

@@ -66,6 +66,7 @@ class ThreadChoice:
         self._awake = False  # the threads ran the last segment: the next threaded one can be timed
         self._waking = False  # the segment handed out is the untimed substep that wakes them
         self.probes = self.flips = 0
+        self.substeps_run = {True: 0, False: 0}  # by each loop, probes included (make bench scale prints it)
 
     def start_frame(self) -> None:
         if self._countdown <= 0 and (not self.threaded or self.per_substep[True] is None) and not self._core_free():
@@ -100,6 +101,7 @@ class ThreadChoice:
 
     def record(self, threaded: bool, substeps: int, seconds: float) -> None:
         """A segment's timing: the estimate of its loop, and the choice for the next segment."""
+        self.substeps_run[threaded] += substeps
         self._awake = threaded
         if self._waking:  # not timed: the threads were asleep
             self._waking = False

@@ -54,6 +54,7 @@ def test_a_probe_that_loses_costs_only_the_probe():
     assert segments[:2] == [(True, PROBE_SUBSTEPS), (False, PROBE_SUBSTEPS)]
     assert all(t for t, _ in segments[2:]) and max(n for _, n in segments) == SEGMENT_SUBSTEPS
     assert choice.threaded and choice.flips == 0
+    assert choice.substeps_run == {True: 30 - PROBE_SUBSTEPS, False: PROBE_SUBSTEPS}  # what make bench scale shows
 
 
 def test_probes_grow_rarer_while_the_choice_holds():
