@@ -60,7 +60,8 @@ class LevelTables(NamedTuple):
     cx: np.ndarray  # (n,) one level's sums and hit counts, per bucket of a block (at the block's entries)
     cy: np.ndarray
     cz: np.ndarray
-    cn: np.ndarray  # (n,) int64
+    cn: np.ndarray  # (n,) float64: the hit counts as floats (whole numbers, so dividing by one gives the bytes of
+    # dividing by the integer), which lets the update of a level vectorise: AVX2 has no packed int64 -> float
     size_count: np.ndarray  # (n + 2,) int64: buckets of each mass count
     group_offset: np.ndarray  # (n + 2,) int64: where each count's group starts in the layout
     group_fill: np.ndarray  # (n + 2,) int64: scratch while laying out
@@ -70,7 +71,7 @@ class LevelTables(NamedTuple):
 def level_tables(n: int) -> LevelTables:
     f, i = (lambda: np.zeros(n)), (lambda: np.zeros(n, dtype=np.int64))
     return LevelTables(lx=f(), ly=f(), lz=f(), lk=i(), lp=np.zeros(n, dtype=np.uint8), lm=i(), cx=f(), cy=f(),
-                       cz=f(), cn=i(), size_count=np.zeros(n + 2, dtype=np.int64),
+                       cz=f(), cn=f(), size_count=np.zeros(n + 2, dtype=np.int64),
                        group_offset=np.zeros(n + 2, dtype=np.int64), group_fill=np.zeros(n + 2, dtype=np.int64),
                        rank=np.zeros(n + 1, dtype=np.int64))
 
@@ -217,7 +218,7 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
             sx[j] = 0.0
             sy[j] = 0.0
             sz[j] = 0.0
-            sn[j] = 0
+            sn[j] = 0.0
         for c in range(k):  # candidates in index order: each bucket's sum is the reference's
             if c == s:  # its own level: every lane a miss, whose -0.0 would change no sum
                 continue
@@ -237,14 +238,18 @@ def _block(lx, ly, lz, lk, lp, cx, cy, cz, cn, e, k, w, min_dist, min_dist2, sub
                 sx[j] += px if hit else -0.0
                 sy[j] += py if hit else -0.0
                 sz[j] += pz if hit else -0.0
-                sn[j] += hit
-        for j in range(w):
-            count = sn[j]
-            if count > 0 and not bp[s, j]:
-                bx[s, j] = bx[s, j] + sx[j] / count / substeps
-                by[s, j] = by[s, j] + sy[j] / count / substeps
-                bz[s, j] = bz[s, j] + sz[j] / count / substeps
-                moved += 1
+                sn[j] += 1.0 if hit else 0.0
+        for j in range(w):  # branch-free, so that its six divisions vectorise (a branch left them scalar: about a
+            count = sn[j]  # fifth of the level pass at 128²); a lane that does not move keeps its bytes
+            move = (count > 0.0) & (bp[s, j] == 0)
+            x0, y0, z0 = bx[s, j], by[s, j], bz[s, j]
+            nx = x0 + sx[j] / count / substeps  # averaged's expression, lane by lane
+            ny = y0 + sy[j] / count / substeps
+            nz = z0 + sz[j] / count / substeps
+            bx[s, j] = nx if move else x0
+            by[s, j] = ny if move else y0
+            bz[s, j] = nz if move else z0
+            moved += move
     return moved
 
 
