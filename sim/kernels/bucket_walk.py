@@ -1,5 +1,6 @@
 """The own-box self-collision bucket by bucket, for small grids (sim.kernels.own_box lays many buckets side by
-side instead, which pays from about 96x96 masses on, on a cloth that is not folded).
+side instead, which pays from about 56x56 masses on (sim.kernels.self_collision.LEVELS_MIN_MASSES), where most
+masses sit in boxes of similar counts).
 
 own_box_runs walks bucket by bucket over a contiguous copy of the bucket's positions (index order within it, as
 the reference), finds each mass's candidates closer than 2*thickness with a branch-free loop that vectorises,

@@ -31,7 +31,10 @@ from sim.kernels.own_box import (LevelTables, averaged, copy_runs, count_sizes, 
 
 KEY_BITS = 21  # per box coordinate: keys are exact for clouds under 2**21 boxes (~100 km) across
 KEY_MASK = (1 << KEY_BITS) - 1
-LEVELS_MIN_MASSES = 96 * 96  # below, the own-box pass goes bucket by bucket (sim.kernels.bucket_walk)
+LEVELS_MIN_MASSES = 56 * 56  # below, the own-box pass goes bucket by bucket (sim.kernels.bucket_walk): at 50²
+# pinned2's spacing exceeds 2 * thickness, few masses push and the layout's copy costs more than it saves (1.16x
+# slower where taken); at 56², 64² and 80², wherever levels_worthwhile takes it, 1.33-1.50x faster than the walk
+THREADED_HASH_MIN_MASSES = 96 * 96  # below, the boxes are found on one thread even in the threaded loop
 
 
 @njit(cache=True, error_model="numpy")
@@ -269,7 +272,7 @@ def self_collision_pass(x, pinned, args, chunks):
     runs = h.runs
     min_dist, substeps = 2.0 * args.thickness, args.substeps
     n, mask, box = x.shape[0], bucket_start.shape[0] - 2, args.box  # (a parallel loop takes no tuple's field)
-    if chunks > 1 and n >= LEVELS_MIN_MASSES:  # below, a launch of the threads costs more than it saves
+    if chunks > 1 and n >= THREADED_HASH_MIN_MASSES:  # below, a launch of the threads costs more than it saves
         for part in prange(chunks):  # masses share nothing here
             hash_cells(x=x, box=box, cells=cells, keys=keys, bucket_of=bucket_of, mask=mask,
                        i0=n * part // chunks, i1=n * (part + 1) // chunks)
