@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import statistics
 import subprocess
 import sys
 import tarfile
@@ -112,7 +113,7 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
     result.update({
         "vertex_substeps_per_s": {name: work / s for name, s in spent.items()},
         "seconds_per_frame": {name: s / (frames * rounds) for name, s in spent.items()},
-        "median_seconds_per_frame": {name: sorted(seconds)[len(seconds) // 2] / frames
+        "median_seconds_per_frame": {name: statistics.median(seconds) / frames
                                      for name, seconds in rounds_spent.items()},
         "over_one_thread": median_ratio(rounds_spent["one_thread"], rounds_spent["default"]),
         "over_previous_commit": median_ratio(rounds_spent["previous_commit"], rounds_spent["default"]),
@@ -129,9 +130,7 @@ def measure(points: int, self_collision: bool, base: Path, quick: bool) -> dict:
 
 def median_ratio(slower: list, faster: list) -> float:
     """The median over rounds of slower[r] / faster[r]."""
-    ratios = sorted(a / b for a, b in zip(slower, faster))
-    middle = len(ratios) // 2
-    return ratios[middle] if len(ratios) % 2 else 0.5 * (ratios[middle - 1] + ratios[middle])
+    return statistics.median(a / b for a, b in zip(slower, faster))
 
 
 def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
@@ -139,7 +138,7 @@ def run(quick: bool = False, base: Path | None = None, sizes=SIZES) -> dict:
     results = {"base_commit": label, "load_average_at_start": os.getloadavg()[0], "sizes": {}}
     print(f"pinned2, this tree at its defaults against one thread and against {label}, side by side "
           f"(load {results['load_average_at_start']:.2f} on {os.cpu_count()} cores; ratios: medians over rounds)")
-    print(f"{'grid':>5} {'self':>4} {'M vertex-substeps/s':>20} {'1 thread':>9} {label[-8:]:>8} {'x 1 thr':>8} "
+    print(f"{'grid':>5} {'self':>4} {'M vertex-substeps/s':>20} {'1 thread':>9} {label[:8]:>8} {'x 1 thr':>8} "
           f"{'x prev':>7} {'threads':>7} {'self-coll':>9} {'provot':>7} {'rest':>6} {'peak MB':>8} {'same':>5} {'load':>5}")
     tree = base or base_tree()
     if True:

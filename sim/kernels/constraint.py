@@ -26,10 +26,10 @@ REACH = 3  # a row's block waits until the row before is done this many columns 
 LINE_GAP = 3  # ... and this many more: the two threads then write no 64-byte cache line both (3 masses: 72 bytes)
 COLUMN_BLOCK = 32  # owners a thread runs between two looks at the row before (and one publication of its own)
 WAVEFRONT_MIN_WIDTH = 160  # narrower rows take the sequential pass on the threaded loop too (same bytes)
-# Measured on one captured input of the pass (pinned2, 2 threads against the sequential pass, quiet machine):
-# at 128 masses a row every block size from 8 to 64 was 1.5-2.4x slower than the sequential pass, whose rows
-# then sit in the L2 cache while a wavefront moves each row's lines from one core to the other; at 160 the
-# 32-owner blocks tied or won (1.0x, 1.37x), at 192 and 256 they won 1.4-1.75x (64-owner blocks: 1.05-1.7x)
+# Measured on captured inputs of the pass (pinned2, 2 threads against the sequential pass, quiet machine, five
+# runs): at 128 masses a row 64-owner blocks were 1.15-2.44x slower in every run and 32-owner blocks 0.69-1.52x
+# the sequential time (a toss-up: a wavefront moves each row's lines from one core to the other); at 160 the
+# 32-owner blocks tied or won (1.0x, 1.37x), at 192 and 256 they won 1.4-1.75x (docs/performance-scale.md)
 
 
 class StretchTables(NamedTuple):
