@@ -63,7 +63,7 @@ def pass_share(bands: int, quick: bool) -> dict:
     mesh = with_mesh.colliders.meshes
     # the same corrections with the mesh pass (and its hold) off: the same simulator, memory and compiled code
     without = with_mesh._replace(colliders=with_mesh.colliders._replace(meshes=mesh._replace(count=0)))
-    balls = {name: getattr(mesh, name).copy() for name in ("after", "clear", "near_count", "near")}
+    balls = {name: getattr(mesh, name).copy() for name in ("after", "clear", "near_count", "near", "inner")}
     frames, rounds = (2, 6) if quick else (3, 20)
 
     def start(args):  # every segment from the same draped state and the same balls

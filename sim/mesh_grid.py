@@ -293,5 +293,6 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         clear=np.full((len(meshes), n, 4), -1.0),
         near_count=np.zeros((len(meshes), n), dtype=np.int64),
         near=np.zeros((len(meshes), n, NEAR), dtype=np.int64),
+        inner=np.full((len(meshes), n, 4), -1.0),
         first=np.ones(1, dtype=np.bool_),
         scratch=np.zeros((numba.config.NUMBA_NUM_THREADS, 6 + NEAR)))

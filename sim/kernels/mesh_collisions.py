@@ -21,7 +21,11 @@ radius bounds from below the distance to each triangle of the cells the query re
 to its plane and to its bounding sphere: a plane alone passes close by wherever the surface curves) and to the
 faces of the box those cells fill. A mass that crossed the mesh and moves slowly gets a ball too, listing the
 few triangles within it (sim.kernels.mesh_query.gather_near): while its paths stay inside, only those are
-tested. A ball is a fact about the mesh in its own frame, valid for every later pass.
+tested. Where the list answers that the path crosses nothing, an inner ball about the mass that no listed
+triangle's plane reaches skips even those tests while the paths stay inside it: a sliding or
+resting mass crosses the surface one substep in ten or more. A clear ball whose cells hold no INSIDE cell is
+marked (near_count -1), so that the masses inside it skip the cell-state read. A ball is a fact about the mesh
+in its own frame, valid for every later pass.
 A mass reads and writes only its own rows, so the pass runs in shares of the masses on the substep loop's
 threads (collide_meshes_shared) with the bytes of one thread.
 """
@@ -64,8 +68,10 @@ class MeshArgs(NamedTuple):
     closed: np.ndarray  # (M,) bool
     after: np.ndarray  # (N, 3) scratch: where the last pass left each mass
     clear: np.ndarray  # (M, N, 4) scratch: a point and a radius about it that holds no point of a triangle...
-    near_count: np.ndarray  # (M, N) int64 ... but these many, listed in near (0: a clear ball)
+    near_count: np.ndarray  # (M, N) int64 ... but these many, listed in near (0: a clear ball; -1: one that no
+    #                         INSIDE cell reaches)
     near: np.ndarray  # (M, N, NEAR) int64 global triangle indices
+    inner: np.ndarray  # (M, N, 4) scratch: a point and radius within a listing ball that no listed plane reaches
     first: np.ndarray  # (1,) bool: the next pass is the first (after holds nothing yet)
     scratch: np.ndarray  # (threads, 6 + NEAR): a share's point, normal and distances (a pass allocates nothing)
 
@@ -79,6 +85,34 @@ def _cell_state(cell_state, g, m, px, py, pz):
     if not (fi >= 0.0 and fi < nx and fj >= 0.0 and fj < ny and fk >= 0.0 and fk < nz):
         return OUTSIDE
     return cell_state[cell_offset[m] + int(fi) + nx * (int(fj) + ny * int(fk))]
+
+
+@njit(cache=True, inline="always")
+def _cells_between(f0, f1, n):
+    """The cells [first, last] along one axis that _cell_state gives the coordinates whose fractions lie in
+    [f0, f1] and on the grid (off it, _cell_state says OUTSIDE)."""
+    first = 0 if not f0 > 0.0 else (n if f0 >= n else int(f0))
+    last = -1 if not f1 >= 0.0 else (n - 1 if f1 >= n else int(f1))
+    return first, last
+
+
+@njit(cache=True, inline="always")
+def reaches_inside(cell_state, g, m, cx, cy, cz, r):
+    """Whether _cell_state may say INSIDE for a point within r of c. A cell index along an axis is monotone in
+    the coordinate (a rounded subtraction and division), so the cells of the ball's box hold every such point
+    (callers pad r by the margin, far beyond the rounding of an in-ball test)."""
+    _, _, _, _, _, lo, cell, dims, cell_offset, _ = g
+    h = cell[m]
+    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
+    i0, i1 = _cells_between((cx - r - lo[m, 0]) / h, (cx + r - lo[m, 0]) / h, nx)
+    j0, j1 = _cells_between((cy - r - lo[m, 1]) / h, (cy + r - lo[m, 1]) / h, ny)
+    k0, k1 = _cells_between((cz - r - lo[m, 2]) / h, (cz + r - lo[m, 2]) / h, nz)
+    for k in range(k0, k1 + 1):
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                if cell_state[cell_offset[m] + i + nx * (j + ny * k)] == INSIDE:
+                    return True
+    return False
 
 
 @njit(cache=True, inline="always")
@@ -97,12 +131,13 @@ def in_ball(cx, cy, cz, r2, px, py, pz):
 @njit(cache=True, inline="always")
 def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
     """first_crossing, answered from mass i's ball where it lists `listed` > 0 triangles and holds the path:
-    (triangle, fraction, clearance, whether the grid was read); the list gives no clearance (-1)."""
+    (triangle, fraction, clearance, whether the grid was read); from the list, the clearance is that of the
+    listed planes alone."""
     cx, cy, cz, r2 = ball
     if listed > 0 and in_ball(cx, cy, cz, r2, sx, sy, sz) and in_ball(cx, cy, cz, r2, xx, xy, xz):
-        t, f = listed_crossing(g[0], near, listed, m, i, sx, sy, sz, xx, xy, xz)
+        t, f, room = listed_crossing(g[0], near, listed, m, i, sx, sy, sz, xx, xy, xz)
         if t != TIE:
-            return t, f, -1.0, False
+            return t, f, room, False
     t, f, room = first_crossing(g, m, sx, sy, sz, xx, xy, xz)
     return t, f, room, True
 
@@ -112,8 +147,8 @@ def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
 # and subtract per array per query, which it could not prune across their branches): 18 % of a 50x50 drape's
 # substep over a 30k-triangle rock. The pass allocates nothing and every array it touches is held by the caller.
 @njit(cache=True, fastmath=False, _nrt=False)
-def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, near_count, near, bounds, closed,
-               friction, cell_state, tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims,
+def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, near_count, near, inner, bounds,
+               closed, friction, cell_state, tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims,
                cell_offset, margin, vertex_normals, tri_vertices, edge_normals, point, normal, dist):
     """Every mesh on the free masses i0..i1-1 (see the module's docstring); contacts[i] = 1 where a mesh moved
     mass i. A mass reads and writes only its own rows: any split of the masses gives the same bytes. MeshArgs
@@ -140,8 +175,14 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                          (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
                 if r2 < radius * radius:
                     listed = near_count[m, i]
-                    if listed == 0:  # where a query found nothing near: no crossing
-                        if closed[m] and _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE:
+                    held = listed <= 0  # a clear ball: no crossing
+                    if not held and inner[m, i, 3] > 0.0:  # or an inner ball: no listed plane comes near
+                        jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
+                        held = max((xx - jx) ** 2 + (xy - jy) ** 2 + (xz - jz) ** 2,
+                                   (sx - jx) ** 2 + (sy - jy) ** 2 + (sz - jz) ** 2,
+                                   (ax - jx) ** 2 + (ay - jy) ** 2 + (az - jz) ** 2) < jr * jr
+                    if held:  # (only an unmarked clear ball may reach an INSIDE cell)
+                        if listed == 0 and closed[m] and _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE:
                             if push_out(g, normals, m, x, i, point, normal):
                                 contacts[i] = 1
                         continue
@@ -159,9 +200,14 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 t, _, room, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
                 read_grid |= grid
                 if t < 0:
-                    if crossing == 0 and room > 0.0:
+                    if grid and crossing == 0 and room > 0.0:
                         clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
-                        near_count[m, i] = 0
+                        unmarked = closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])
+                        near_count[m, i] = 0 if unmarked else -1
+                    elif not grid:  # the list answered: the ball about x that no listed plane reaches, in its ball
+                        room = min(room, radius - np.sqrt((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2)) - margin[m]
+                        if not (closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])):
+                            inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3] = xx, xy, xz, room
                     break
                 if crossing == MAX_CROSSINGS:
                     xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
@@ -181,6 +227,7 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 if room > 0.0:
                     clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
                     near_count[m, i] = listed
+                    inner[m, i, 3] = -1.0  # it was inside the old ball
                 else:  # near[m, i] no longer holds the old ball's list: that ball goes too (the new point is
                     clear[m, i, 3] = -1.0  # outside it whenever no ball fits here, so no path reaches it)
             if closed[m]:
@@ -200,8 +247,8 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
     n = x.shape[0]
     shares = min(chunks, args.scratch.shape[0]) if n >= SHARED_MIN_MASSES else 1  # a scratch row a share
     blocks = BLOCKS * shares if shares > 1 else 1
-    first, count, after, clear, near_count, near = (args.first[0], args.count, args.after, args.clear,
-                                                    args.near_count, args.near)
+    first, count, after, clear, near_count, near, inner = (args.first[0], args.count, args.after, args.clear,
+                                                           args.near_count, args.near, args.inner)
     bounds, closed, friction, cell_state = args.bounds, args.closed, args.friction, args.cell_state
     tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin = grid_arrays(args)
     vertex_normals, tri_vertices, edge_normals = args.vertex_normals, args.tri_vertices, args.edge_normals
@@ -211,7 +258,7 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
         for b in range(part, blocks, shares):
             mesh_range(x=x, x_last=x_last, pinned=pinned, contacts=contacts, i0=n * b // blocks,
                        i1=n * (b + 1) // blocks, first=first, count=count, after=after, clear=clear,
-                       near_count=near_count, near=near, bounds=bounds, closed=closed, friction=friction,
+                       near_count=near_count, near=near, inner=inner, bounds=bounds, closed=closed, friction=friction,
                        cell_state=cell_state, tri=tri, cell_planes=cell_planes, cell_spheres=cell_spheres,
                        cell_start=cell_start, cell_tris=cell_tris, lo=lo, cell=cell, dims=dims,
                        cell_offset=cell_offset, margin=margin, vertex_normals=vertex_normals,

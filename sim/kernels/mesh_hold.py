@@ -38,7 +38,7 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds,
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
             r2 = radius * radius
             listed = near_count[m, i] if radius > 0.0 else 0
-            if (radius > 0.0 and listed == 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
+            if (radius > 0.0 and listed <= 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
                     and in_ball(cx, cy, cz, r2, xx, xy, xz)):
                 continue  # the move lies in a ball that holds no point of the mesh
             ball = (cx, cy, cz, r2)

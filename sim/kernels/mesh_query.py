@@ -42,20 +42,25 @@ def _span(lo, inv_h, n, a, b):
 
 
 @njit(cache=True, inline="always")
-def crossing_fraction(tri, t, sx, sy, sz, xx, xy, xz, below):
-    """The exact test: the fraction (0..1) of the path s -> x at which it crosses triangle t, or 2.0 where it
-    does not, or not before `below`."""
+def plane_distances(tri, t, sx, sy, sz, xx, xy, xz):
+    """The signed distances of x and of s from triangle t's plane."""
     ax, ay, az, nnx, nny, nnz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
     d_now = (xx - ax) * nnx + (xy - ay) * nny + (xz - az) * nnz
     d_last = (sx - ax) * nnx + (sy - ay) * nny + (sz - az) * nnz
+    return d_now, d_last
+
+
+@njit(cache=True, inline="always")
+def fraction_from(tri, t, d_now, d_last, sx, sy, sz, xx, xy, xz, below):
+    """crossing_fraction from the path's plane_distances."""
     if (d_now >= 0.0) == (d_last >= 0.0):
         return 2.0
     f = d_last / (d_last - d_now)
     if f >= below:
         return 2.0
-    vx = sx + f * (xx - sx) - ax
-    vy = sy + f * (xy - sy) - ay
-    vz = sz + f * (xz - sz) - az
+    vx = sx + f * (xx - sx) - tri[t, 0]
+    vy = sy + f * (xy - sy) - tri[t, 1]
+    vz = sz + f * (xz - sz) - tri[t, 2]
     d20 = vx * tri[t, 6] + vy * tri[t, 7] + vz * tri[t, 8]
     d21 = vx * tri[t, 9] + vy * tri[t, 10] + vz * tri[t, 11]
     u = (tri[t, D11] * d20 - tri[t, D01] * d21) * tri[t, INV]
@@ -63,6 +68,14 @@ def crossing_fraction(tri, t, sx, sy, sz, xx, xy, xz, below):
     if u >= -BARY_EPS and v >= -BARY_EPS and u + v <= 1.0 + BARY_EPS:
         return f
     return 2.0
+
+
+@njit(cache=True, inline="always")
+def crossing_fraction(tri, t, sx, sy, sz, xx, xy, xz, below):
+    """The exact test: the fraction (0..1) of the path s -> x at which it crosses triangle t, or 2.0 where it
+    does not, or not before `below`."""
+    d_now, d_last = plane_distances(tri, t, sx, sy, sz, xx, xy, xz)
+    return fraction_from(tri, t, d_now, d_last, sx, sy, sz, xx, xy, xz, below)
 
 
 @njit(cache=True, inline="always")
@@ -115,18 +128,19 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
 @njit(cache=True, inline="always")
 def listed_crossing(tri, near, count, m, i, sx, sy, sz, xx, xy, xz):
     """first_crossing's (triangle, fraction) for a path inside mass i's ball, from its `count` listed
-    triangles near[m, i]: the crossing with the smallest fraction, or TIE where two share it."""
-    best, best_t = -1, 2.0
+    triangles near[m, i]: the crossing with the smallest fraction, or TIE where two share it; then the least
+    distance from x to a listed triangle's plane (no listed triangle comes nearer)."""
+    best, best_t, room = -1, 2.0, np.inf
     for k in range(count):
         t = near[m, i, k]
-        f = crossing_fraction(tri, t, sx, sy, sz, xx, xy, xz, 2.0)
+        d_now, d_last = plane_distances(tri, t, sx, sy, sz, xx, xy, xz)
+        room = min(room, abs(d_now))
+        f = fraction_from(tri, t, d_now, d_last, sx, sy, sz, xx, xy, xz, 2.0)
         if f < best_t:
             best, best_t = t, f
         elif f == best_t and f < 2.0:
             best = TIE
-    if best == TIE:
-        return TIE, best_t
-    return best, best_t
+    return best, best_t, room
 
 
 @njit(cache=True)

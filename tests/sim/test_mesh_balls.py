@@ -82,7 +82,7 @@ def test_a_path_inside_a_ball_crosses_what_the_grid_says(rock_args):
             if listed[0] == TIE:
                 continue
             grid = first_crossing(g, 0, *s, *x)
-            assert listed == grid[:2]
+            assert listed[:2] == grid[:2]
             compared += 1
             crossed += listed[0] >= 0
     assert compared > 1000 and crossed > 100  # many paths, a good share through the surface
@@ -112,3 +112,65 @@ def test_the_mesh_pass_on_threads_gives_one_threads_bytes(make_scene):
     finally:
         numba.set_num_threads(threads)
     assert contacts > 0
+
+
+def test_the_balls_change_no_bit_of_the_drape(make_scene):
+    """A drape that erases every ball before each substep (so that every pass reads the grid) against one that
+    keeps them: the same bytes at every substep, while the shortcuts are taken (inner balls, marked clear
+    balls) and the cloth rests and slides on the rock."""
+    vertices, triangles = bumpy_rock(subdivisions=3)
+    scene = make_scene(cloth={"num_width_points": 24, "num_height_points": 24},
+                       simulation={"self_collision": False})
+    scene = dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}])
+    model = build_model(scene, None, [(vertices, triangles)])
+    kept, erased = Simulator(model, parallel=False), Simulator(model, parallel=False)
+    balls = erased.integrator.corrections.args.colliders.meshes
+    mesh = kept.integrator.corrections.args.colliders.meshes
+    inner_used = marked = 0
+    for _ in range(60 * model.substeps):  # the cloth meets the rock at frame 33, then slides down it
+        balls.clear[..., 3] = -1.0
+        balls.inner[..., 3] = -1.0
+        kept.advance(1)
+        erased.advance(1)
+        assert kept.state.positions.tobytes() == erased.state.positions.tobytes()
+        inner_used += int((mesh.inner[..., 3] > 0.0).sum())
+        marked += int(((mesh.near_count == -1) & (mesh.clear[..., 3] > 0.0)).sum())
+    assert inner_used > 1000 and marked > 1000
+
+
+def test_an_inner_ball_holds_no_point_of_the_mesh(make_scene):
+    vertices, triangles = bumpy_rock(subdivisions=3)
+    scene = make_scene(cloth={"num_width_points": 24, "num_height_points": 24},
+                       simulation={"self_collision": False})
+    scene = dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}])
+    model = build_model(scene, None, [(vertices, triangles)])
+    simulator = Simulator(model, parallel=False)
+    simulator.advance(55 * model.substeps)
+    args = simulator.integrator.corrections.args.colliders.meshes
+    balls = np.flatnonzero(args.inner[0, :, 3] > 0.0)
+    assert len(balls) > 20
+    mesh = model.meshes[0]
+    for i in balls:
+        centre, radius = args.inner[0, i, :3], args.inner[0, i, 3]
+        assert distances_to_every_triangle(mesh, centre).min() > radius  # brute force over every triangle
+
+
+def test_a_ball_that_reaches_no_inside_cell_has_no_point_there(rock_args):
+    """reaches_inside, which lets a marked ball skip the cell-state read, against the cell of many points of
+    each ball (its edge included)."""
+    from sim.kernels.mesh_collisions import INSIDE, _cell_state, reaches_inside
+    mesh, args = rock_args
+    g = grid_arrays(args)
+    rng = np.random.default_rng(4)
+    inside = outside = 0
+    for centre in surface_points(mesh, 300, 1.5 * mesh.cell, seed=5):
+        radius = rng.uniform(0.05, 1.5) * mesh.cell
+        directions = rng.normal(size=(64, 3))
+        points = centre + directions / np.linalg.norm(directions, axis=1)[:, None] * radius * rng.uniform(0, 1, (64, 1))
+        states = [_cell_state(args.cell_state, g, 0, *p) for p in points]
+        if reaches_inside(args.cell_state, g, 0, *centre, radius):
+            inside += 1
+        else:
+            outside += 1
+            assert INSIDE not in states
+    assert inside > 20 and outside > 20  # both answers, many times
