@@ -4,7 +4,7 @@ uniform grid of triangles (sim.kernels.mesh_collisions reads it).
 The cell is twice the mesh's mean edge, grown where the grid would pass MAX_CELLS, so a cell holds a few
 triangles whatever the mesh's size and a mass's query costs the same at 1k or 300k triangles. Empty cells are
 sorted once into outside and (for a closed mesh) inside, by a flood fill from the grid's border and one
-winding number per enclosed region.
+winding number per enclosed region, and each learns how many rings of empty cells lie about it (empty_rings).
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
+from sim.kernels.mesh_query import EMPTY_MAX
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
 CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
@@ -37,6 +38,7 @@ class MeshCollider:
     cell_start: np.ndarray  # (C + 1,)
     cell_tris: np.ndarray  # (E,)
     cell_state: np.ndarray  # (C,) int8
+    cell_empty: np.ndarray  # (C,) int8 empty_rings
     cell_planes: np.ndarray  # (E, 4) float32 (cell_planes), built with the grid: shared by every simulator
     cell_spheres: np.ndarray  # (E, 4) float32 (cell_spheres)
 
@@ -160,6 +162,38 @@ def _regions(occupied, dims):
     return label
 
 
+@njit(cache=True)
+def empty_rings(occupied, dims):
+    """(C,) int8: each cell's chessboard distance, in cells, to the nearest occupied cell (0 for an occupied
+    one, EMPTY_MAX at most; off the grid nothing lies): the cells within that distance less one are all empty.
+    Two raster passes of the 26-neighbour chamfer, each taking the 13 neighbours it has already passed, give
+    this distance exactly."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    out = np.where(occupied, 0, EMPTY_MAX).astype(np.int8)
+    steps = np.array([d % 3 - 1 + nx * (d // 3 % 3 - 1 + ny * (d // 9 - 1)) for d in range(13)])
+    for sweep in (1, -1):
+        for kk in range(nz):
+            k = kk if sweep > 0 else nz - 1 - kk
+            for jj in range(ny):
+                j = jj if sweep > 0 else ny - 1 - jj
+                for ii in range(nx):
+                    i = ii if sweep > 0 else nx - 1 - ii
+                    c = i + nx * (j + ny * k)
+                    best = out[c]
+                    if best == 0:
+                        continue
+                    if 0 < i < nx - 1 and 0 < j < ny - 1 and 0 < k < nz - 1:  # every neighbour on the grid
+                        for d in range(13):  # the neighbours before this cell in the sweep's order
+                            best = min(best, out[c + sweep * steps[d]] + 1)
+                    else:
+                        for d in range(13):
+                            a, b, e = i + sweep * (d % 3 - 1), j + sweep * (d // 3 % 3 - 1), k + sweep * (d // 9 - 1)
+                            if 0 <= a < nx and 0 <= b < ny and 0 <= e < nz:
+                                best = min(best, out[a + nx * (b + ny * e)] + 1)
+                    out[c] = best
+    return out
+
+
 def winding_number(vertices, triangles, point) -> float:
     """Generalised winding number of a point (van Oosterom and Strackee's solid angles / 4 pi)."""
     a, b, c = (vertices[triangles[:, k]] - point for k in range(3))
@@ -220,7 +254,8 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
             if abs(winding_number(vertices, triangles, centre)) > 0.5:
                 state[cells] = INSIDE
     return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
-                        lo, cell, dims, cell_start, cell_tris, state, cell_planes(tri, cell_tris),
+                        lo, cell, dims, cell_start, cell_tris, state, empty_rings(occupied, dims),
+                        cell_planes(tri, cell_tris),
                         cell_spheres(vertices, triangles, cell_tris))
 
 
@@ -285,6 +320,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         cell_spheres=cat([m.cell_spheres for m in meshes], (0, 4), np.float32),
         margin=np.array([plane_margin(m) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
+        cell_empty=cat([m.cell_empty for m in meshes], (0,), np.int8),
         bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),
                    np.float64),
         friction=np.array([m.friction for m in meshes], dtype=np.float64),

@@ -63,6 +63,7 @@ class MeshArgs(NamedTuple):
     cell_spheres: np.ndarray  # (E, 4) float32 the entries' bounding spheres (centre, radius rounded up)
     margin: np.ndarray  # (M,) how far a float32 plane distance can be from the exact one, and more
     cell_state: np.ndarray  # (C,) int8 OUTSIDE / INSIDE / OCCUPIED
+    cell_empty: np.ndarray  # (C,) int8 chessboard distance in cells to the nearest occupied cell (0: occupied)
     bounds: np.ndarray  # (M, 6) the mesh's box: min xyz, max xyz
     friction: np.ndarray  # (M,)
     closed: np.ndarray  # (M,) bool
@@ -78,7 +79,7 @@ class MeshArgs(NamedTuple):
 
 @njit(cache=True, inline="always")
 def _cell_state(cell_state, g, m, px, py, pz):
-    _, _, _, _, _, lo, cell, dims, cell_offset, _ = g
+    _, _, _, _, _, lo, cell, dims, cell_offset, _, _ = g
     h = cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
     fi, fj, fk = (px - lo[m, 0]) / h, (py - lo[m, 1]) / h, (pz - lo[m, 2]) / h
@@ -101,7 +102,7 @@ def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     """Whether _cell_state may say INSIDE for a point within r of c. A cell index along an axis is monotone in
     the coordinate (a rounded subtraction and division), so the cells of the ball's box hold every such point
     (callers pad r by the margin, far beyond the rounding of an in-ball test)."""
-    _, _, _, _, _, lo, cell, dims, cell_offset, _ = g
+    _, _, _, _, _, lo, cell, dims, cell_offset, _, _ = g
     h = cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
     i0, i1 = _cells_between((cx - r - lo[m, 0]) / h, (cx + r - lo[m, 0]) / h, nx)
@@ -149,12 +150,12 @@ def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
 @njit(cache=True, fastmath=False, _nrt=False)
 def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, near_count, near, inner, bounds,
                closed, friction, cell_state, tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims,
-               cell_offset, margin, vertex_normals, tri_vertices, edge_normals, point, normal, dist):
+               cell_offset, margin, cell_empty, vertex_normals, tri_vertices, edge_normals, point, normal, dist):
     """Every mesh on the free masses i0..i1-1 (see the module's docstring); contacts[i] = 1 where a mesh moved
     mass i. A mass reads and writes only its own rows: any split of the masses gives the same bytes. MeshArgs
     comes as its arrays, which a share on numba's threads can take; point and normal (3,) and dist (NEAR,) are
     scratch."""
-    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin)
+    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty)
     normals = (vertex_normals, tri_vertices, edge_normals)
     for i in range(i0, i1):
         if pinned[i]:
@@ -250,7 +251,8 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
     first, count, after, clear, near_count, near, inner = (args.first[0], args.count, args.after, args.clear,
                                                            args.near_count, args.near, args.inner)
     bounds, closed, friction, cell_state = args.bounds, args.closed, args.friction, args.cell_state
-    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin = grid_arrays(args)
+    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty = \
+        grid_arrays(args)
     vertex_normals, tri_vertices, edge_normals = args.vertex_normals, args.tri_vertices, args.edge_normals
     scratch = args.scratch
     for part in prange(shares):
@@ -261,7 +263,7 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
                        near_count=near_count, near=near, inner=inner, bounds=bounds, closed=closed, friction=friction,
                        cell_state=cell_state, tri=tri, cell_planes=cell_planes, cell_spheres=cell_spheres,
                        cell_start=cell_start, cell_tris=cell_tris, lo=lo, cell=cell, dims=dims,
-                       cell_offset=cell_offset, margin=margin, vertex_normals=vertex_normals,
+                       cell_offset=cell_offset, margin=margin, cell_empty=cell_empty, vertex_normals=vertex_normals,
                        tri_vertices=tri_vertices, edge_normals=edge_normals, point=point, normal=normal, dist=dist)
     args.first[0] = False
 

@@ -22,9 +22,9 @@ from sim.kernels.surface import SURFACE_OFFSET
 
 @njit(cache=True, fastmath=False, _nrt=False)  # no reference counts: see mesh_collisions.mesh_range
 def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds, tri, cell_planes, cell_spheres,
-               cell_start, cell_tris, lo, cell, dims, cell_offset, margin):
+               cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty):
     """Masses i0..i1-1 (see the module's docstring). Returns how many it moved."""
-    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin)
+    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty)
     held = 0
     for i in range(i0, i1):
         sx, sy, sz = after[i, 0], after[i, 1], after[i, 2]
@@ -70,8 +70,10 @@ def hold_meshes(x, pinned, args):
     masses). Returns how many it moved."""
     if args.count == 0:
         return 0
-    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin = grid_arrays(args)
+    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty = \
+        grid_arrays(args)
     return hold_range(x=x, pinned=pinned, i0=0, i1=x.shape[0], count=args.count, after=args.after,
                       clear=args.clear, near_count=args.near_count, near=args.near, bounds=args.bounds, tri=tri,
                       cell_planes=cell_planes, cell_spheres=cell_spheres, cell_start=cell_start,
-                      cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin)
+                      cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin,
+                      cell_empty=cell_empty)

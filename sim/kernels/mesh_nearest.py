@@ -67,7 +67,7 @@ def pseudo_normal(tri, normals, t, feature, normal):
 def nearest_surface(g, normals, m, px, py, pz, point, normal):
     """Nearest point of mesh m to p into `point`, its pseudo-normal into `normal`; the cells are searched in
     growing shells until the best distance is inside the searched block. Returns False for no triangles."""
-    tri, _, _, cell_start, cell_tris, lo_all, cell, dims_all, cell_offset, _ = g  # grid_arrays
+    tri, _, _, cell_start, cell_tris, lo_all, cell, dims_all, cell_offset, _, _ = g  # grid_arrays
     h = cell[m]
     nx, ny, nz = dims_all[m, 0], dims_all[m, 1], dims_all[m, 2]
     lx, ly, lz = lo_all[m, 0], lo_all[m, 1], lo_all[m, 2]

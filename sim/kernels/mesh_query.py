@@ -21,13 +21,14 @@ TRI_COLUMNS = 16
 NEAR = 4  # triangles a ball may list: a mass on a face, by an edge, or by most vertices
 NEAR_REACH = 0.5  # the half side, in cells, of the cube gather_near reads: a ball's radius at most
 TIE = -2  # listed_crossing: two listed triangles cross at one fraction
+EMPTY_MAX = 127  # MeshArgs.cell_empty's cap (int8)
 
 
 @njit(cache=True, inline="always")
 def grid_arrays(args):
     """The grid's arrays out of MeshArgs, read once a pass (a field read per mass takes a reference count)."""
     return (args.tri, args.cell_planes, args.cell_spheres, args.cell_start, args.cell_tris, args.lo, args.cell,
-            args.dims, args.cell_offset, args.margin)
+            args.dims, args.cell_offset, args.margin, args.cell_empty)
 
 
 @njit(cache=True, inline="always")
@@ -83,8 +84,9 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
     """The first triangle of mesh m the path s -> x crosses: (triangle, fraction of the path, clearance) with
     triangle -1 and fraction 2 for none. Clearance: how far from x no point of the mesh lies (a lower bound; see
     sim.kernels.mesh_collisions). Coordinates come as scalars: array views made per mass cost more than the
-    test itself; `g` is grid_arrays(args)."""
-    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins = g
+    test itself; `g` is grid_arrays(args). Where every cell read is empty, the clearance reaches as far as the
+    empty cells about them (MeshArgs.cell_empty): far from the surface a mass's ball is not held to its cell."""
+    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, cell_empty = g
     margin = margins[m]
     inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
@@ -98,10 +100,12 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
     fy = (xy - lo[m, 1]) * inv_h
     fz = (xz - lo[m, 2]) * inv_h
     clearance = min(fx - i0, i1 + 1 - fx, fy - j0, j1 + 1 - fy, fz - k0, k1 + 1 - fz) * cell[m] - margin
+    empty = EMPTY_MAX  # the fewest empty rings about a cell read
     for k in range(k0, k1 + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 c = base + i + nx * (j + ny * k)
+                empty = min(empty, cell_empty[c])
                 for e in range(cell_start[c], cell_start[c + 1]):
                     # a float32 copy of the planes, in cell order, rules out most triangles reading memory in a
                     # row; only one the path may cross (by more than its rounding) takes the exact test
@@ -122,6 +126,10 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
                     f = crossing_fraction(tri, t, sx, sy, sz, xx, xy, xz, best_t)
                     if f < best_t:
                         best, best_t = t, f
+    if empty > 1 and i0 <= i1 and j0 <= j1 and k0 <= k1:  # no triangle within empty - 1 cells of those read
+        grow = empty - 1
+        clearance = min(fx - (i0 - grow), i1 + 1 + grow - fx, fy - (j0 - grow), j1 + 1 + grow - fy,
+                        fz - (k0 - grow), k1 + 1 + grow - fz) * cell[m] - margin
     return best, best_t, clearance
 
 
@@ -150,7 +158,7 @@ def gather_near(g, m, px, py, pz, near_row, dist):
     side NEAR_REACH cells about p; a triangle's float32 bounding sphere rules it out before the exact distance.
     `cut` only shrinks and every triangle left out is at least `cut` away; the rounding of the distances is far
     below the float32 margin taken off the radius."""
-    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins = g
+    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, _ = g
     margin = margins[m]
     h = cell[m]
     reach = NEAR_REACH * h

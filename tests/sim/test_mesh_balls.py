@@ -174,3 +174,33 @@ def test_a_ball_that_reaches_no_inside_cell_has_no_point_there(rock_args):
             outside += 1
             assert INSIDE not in states
     assert inside > 20 and outside > 20  # both answers, many times
+
+
+def test_a_queries_clearance_holds_no_point_of_the_mesh(rock_args):
+    """The clearance a query leaves (grown over the empty cells about those it read, far from the surface)
+    against the distance to every triangle, from points on both sides of the surface out to several cells."""
+    mesh, args = rock_args
+    g = grid_arrays(args)
+    rng = np.random.default_rng(6)
+    grown = 0
+    for end in surface_points(mesh, 400, 3.0 * mesh.cell, seed=7):
+        start = end + rng.normal(0.0, 0.05 * mesh.cell, 3)
+        t, _, clearance = first_crossing(g, 0, *start, *end)
+        if t >= 0 or clearance <= 0.0:
+            continue
+        assert distances_to_every_triangle(mesh, end).min() > clearance  # brute force over every triangle
+        grown += clearance > mesh.cell  # beyond the cells read: only the empty rings allow that
+    assert grown > 20
+
+
+def test_empty_rings_are_the_chessboard_distance_to_an_occupied_cell():
+    from sim.mesh_grid import empty_rings
+    rng = np.random.default_rng(8)
+    for share in (0.0, 0.002, 0.02, 0.2):
+        dims = rng.integers(1, 12, 3)
+        occupied = rng.random(int(np.prod(dims))) < share
+        cells = np.stack(np.unravel_index(np.arange(occupied.size), dims[::-1]), axis=1)[:, ::-1]  # (i, j, k)
+        want = np.full(occupied.size, 127)
+        if occupied.any():  # brute force: against every occupied cell
+            want = np.minimum(np.abs(cells[:, None] - cells[occupied][None]).max(axis=2).min(axis=1), 127)
+        assert np.array_equal(empty_rings(occupied, dims), want)
