@@ -21,7 +21,7 @@ from sim.kernels.surface import SURFACE_OFFSET
 
 
 @njit(cache=True, fastmath=False, _nrt=False)  # no reference counts: see mesh_collisions.mesh_range
-def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds, tri, cell_planes, cell_spheres,
+def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, bounds, tri, cell_planes, cell_spheres,
                cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty):
     """Masses i0..i1-1 (see the module's docstring). Returns how many it moved."""
     g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty)
@@ -41,6 +41,9 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, bounds,
             if (radius > 0.0 and listed <= 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
                     and in_ball(cx, cy, cz, r2, xx, xy, xz)):
                 continue  # the move lies in a ball that holds no point of the mesh
+            jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
+            if jr > 0.0 and in_ball(jx, jy, jz, jr * jr, sx, sy, sz) and in_ball(jx, jy, jz, jr * jr, xx, xy, xz):
+                continue  # or in an inner ball, which holds none either
             ball = (cx, cy, cz, r2)
             for attempt in range(MAX_CROSSINGS + 1):  # one call site of the (inlined) query: half the compile
                 t, _, _, _ = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
@@ -73,7 +76,8 @@ def hold_meshes(x, pinned, args):
     tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty = \
         grid_arrays(args)
     return hold_range(x=x, pinned=pinned, i0=0, i1=x.shape[0], count=args.count, after=args.after,
-                      clear=args.clear, near_count=args.near_count, near=args.near, bounds=args.bounds, tri=tri,
+                      clear=args.clear, near_count=args.near_count, near=args.near, inner=args.inner,
+                      bounds=args.bounds, tri=tri,
                       cell_planes=cell_planes, cell_spheres=cell_spheres, cell_start=cell_start,
                       cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin,
                       cell_empty=cell_empty)
