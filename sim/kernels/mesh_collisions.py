@@ -22,8 +22,8 @@ to its plane and to its bounding sphere: a plane alone passes close by wherever 
 faces of the box those cells fill. A mass that crossed the mesh and moves slowly gets a ball too, listing the
 few triangles within it (sim.kernels.mesh_query.gather_near): while its paths stay inside, only those are
 tested. Where the list answers that the path crosses nothing, an inner ball about the mass that no listed
-triangle's plane reaches skips even those tests while the paths stay inside it: a sliding or
-resting mass crosses the surface one substep in ten or more. A clear ball whose cells hold no INSIDE cell is
+triangle's plane reaches skips even those tests while the paths stay inside it (a mass sliding over a rock
+crossed it about one substep in sixteen). A clear ball whose cells hold no INSIDE cell is
 marked (near_count -1), so that the masses inside it skip the cell-state read. A ball is a fact about the mesh
 in its own frame, valid for every later pass.
 A mass reads and writes only its own rows, so the pass runs in shares of the masses on the substep loop's
