@@ -29,6 +29,14 @@ def rock_args():
     return mesh, mesh_args([mesh], 1)
 
 
+def drape_over_rock(make_scene, points: int):
+    """The model of a points x points test cloth (no self-collision) dropped on a smaller bumpy rock."""
+    vertices, triangles = bumpy_rock(subdivisions=3)
+    scene = make_scene(cloth={"num_width_points": points, "num_height_points": points},
+                       simulation={"self_collision": False})
+    return build_model(dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}]), None, [(vertices, triangles)])
+
+
 def surface_points(mesh, count, spread, seed):
     """Points within about `spread` of the surface, on both sides."""
     rng = np.random.default_rng(seed)
@@ -89,11 +97,7 @@ def test_a_path_inside_a_ball_crosses_what_the_grid_says(rock_args):
 
 
 def test_the_mesh_pass_on_threads_gives_one_threads_bytes(make_scene):
-    vertices, triangles = bumpy_rock(subdivisions=3)
-    scene = make_scene(cloth={"num_width_points": 32, "num_height_points": 32},
-                       simulation={"self_collision": False})
-    scene = dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}])
-    model = build_model(scene, None, [(vertices, triangles)])
+    model = drape_over_rock(make_scene, 32)
     threads = numba.get_num_threads()
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)  # every core, even in a test worker given one
     try:
@@ -118,11 +122,7 @@ def test_the_balls_change_no_bit_of_the_drape(make_scene):
     """A drape that erases every ball before each substep (so that every pass reads the grid) against one that
     keeps them: the same bytes at every substep, while the shortcuts are taken (inner balls, marked clear
     balls) and the cloth rests and slides on the rock."""
-    vertices, triangles = bumpy_rock(subdivisions=3)
-    scene = make_scene(cloth={"num_width_points": 24, "num_height_points": 24},
-                       simulation={"self_collision": False})
-    scene = dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}])
-    model = build_model(scene, None, [(vertices, triangles)])
+    model = drape_over_rock(make_scene, 24)
     kept, erased = Simulator(model, parallel=False), Simulator(model, parallel=False)
     balls = erased.integrator.corrections.args.colliders.meshes
     mesh = kept.integrator.corrections.args.colliders.meshes
@@ -139,11 +139,7 @@ def test_the_balls_change_no_bit_of_the_drape(make_scene):
 
 
 def test_an_inner_ball_holds_no_point_of_the_mesh(make_scene):
-    vertices, triangles = bumpy_rock(subdivisions=3)
-    scene = make_scene(cloth={"num_width_points": 24, "num_height_points": 24},
-                       simulation={"self_collision": False})
-    scene = dict(scene, mesh=[{"file": "(arrays)", "friction": 0.3}])
-    model = build_model(scene, None, [(vertices, triangles)])
+    model = drape_over_rock(make_scene, 24)
     simulator = Simulator(model, parallel=False)
     simulator.advance(55 * model.substeps)
     args = simulator.integrator.corrections.args.colliders.meshes
@@ -166,7 +162,8 @@ def test_a_ball_that_reaches_no_inside_cell_has_no_point_there(rock_args):
     for centre in surface_points(mesh, 300, 1.5 * mesh.cell, seed=5):
         radius = rng.uniform(0.05, 1.5) * mesh.cell
         directions = rng.normal(size=(64, 3))
-        points = centre + directions / np.linalg.norm(directions, axis=1)[:, None] * radius * rng.uniform(0, 1, (64, 1))
+        reach = np.concatenate([rng.uniform(0, 1, 48), np.ones(16)])[:, None] * radius  # 16 on the edge
+        points = centre + directions / np.linalg.norm(directions, axis=1)[:, None] * reach
         states = [_cell_state(args.cell_state, g, 0, *p) for p in points]
         if reaches_inside(args.cell_state, g, 0, *centre, radius):
             inside += 1
