@@ -100,14 +100,14 @@ def _cells_between(f0, f1, n):
 @njit(cache=True, inline="always")
 def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     """Whether _cell_state may say INSIDE for a point within r of c. A cell index along an axis is monotone in
-    the coordinate (a rounded subtraction and division), so the cells of the ball's box hold every such point
-    (callers pad r by the margin, far beyond the rounding of an in-ball test)."""
+    the coordinate, so the cells of the ball's box hold every such point. Callers pad r by the margin, far
+    beyond the rounding of an in-ball test and of a product by 1 / h where _cell_state divides by h."""
     _, _, _, _, _, lo, cell, dims, cell_offset, _, _ = g
-    h = cell[m]
+    inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = _cells_between((cx - r - lo[m, 0]) / h, (cx + r - lo[m, 0]) / h, nx)
-    j0, j1 = _cells_between((cy - r - lo[m, 1]) / h, (cy + r - lo[m, 1]) / h, ny)
-    k0, k1 = _cells_between((cz - r - lo[m, 2]) / h, (cz + r - lo[m, 2]) / h, nz)
+    i0, i1 = _cells_between((cx - r - lo[m, 0]) * inv_h, (cx + r - lo[m, 0]) * inv_h, nx)
+    j0, j1 = _cells_between((cy - r - lo[m, 1]) * inv_h, (cy + r - lo[m, 1]) * inv_h, ny)
+    k0, k1 = _cells_between((cz - r - lo[m, 2]) * inv_h, (cz + r - lo[m, 2]) * inv_h, nz)
     for k in range(k0, k1 + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
@@ -191,6 +191,7 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 clear[m, i, 3] = -1.0
             ball = (cx, cy, cz, radius * radius)
             read_grid = crossed = False
+            settled = False  # x is the centre of a ball just made that reaches no INSIDE cell
             if moved:
                 t, _, _, grid = crossing_of(g, near, listed, ball, m, i, ax, ay, az, sx, sy, sz)
                 read_grid |= grid
@@ -205,10 +206,12 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                         clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
                         unmarked = closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])
                         near_count[m, i] = 0 if unmarked else -1
+                        settled = not unmarked
                     elif not grid:  # the list answered: the ball about x that no listed plane reaches, in its ball
                         room = min(room, radius - np.sqrt((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2)) - margin[m]
                         if not (closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])):
                             inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3] = xx, xy, xz, room
+                            settled = True
                     break
                 if crossing == MAX_CROSSINGS:
                     xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
@@ -231,7 +234,7 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                     inner[m, i, 3] = -1.0  # it was inside the old ball
                 else:  # near[m, i] no longer holds the old ball's list: that ball goes too (the new point is
                     clear[m, i, 3] = -1.0  # outside it whenever no ball fits here, so no path reaches it)
-            if closed[m]:
+            if closed[m] and (first or not settled):  # (the first pass looks in OCCUPIED cells too)
                 state = _cell_state(cell_state, g, m, xx, xy, xz)
                 if state == INSIDE or (first and state == OCCUPIED):
                     if push_out(g, normals, m, x, i, point, normal):
