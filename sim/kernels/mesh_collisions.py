@@ -43,6 +43,7 @@ __all__ = ["MeshArgs", "collide_meshes", "collide_meshes_shared", "INSIDE", "OCC
 MAX_CROSSINGS = 4  # corrections of one mass's path per mesh per substep before it is left where it was
 SHARED_MIN_MASSES = 256  # below, the pass stays on one thread
 BLOCKS = 4  # blocks of masses each thread's share takes in turn
+MARK_CELLS = 64  # reaches_inside reads at most this many cells, and answers True for a larger box
 OUTSIDE, INSIDE, OCCUPIED = 0, 1, 2  # cell states: empty and outside, empty and inside a closed mesh, has triangles
 
 
@@ -108,6 +109,8 @@ def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     i0, i1 = _cells_between((cx - r - lo[m, 0]) * inv_h, (cx + r - lo[m, 0]) * inv_h, nx)
     j0, j1 = _cells_between((cy - r - lo[m, 1]) * inv_h, (cy + r - lo[m, 1]) * inv_h, ny)
     k0, k1 = _cells_between((cz - r - lo[m, 2]) * inv_h, (cz + r - lo[m, 2]) * inv_h, nz)
+    if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > MARK_CELLS:
+        return True  # a ball grown over many empty rings: not worth reading them all, so it is not marked
     for k in range(k0, k1 + 1):
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):

@@ -201,3 +201,14 @@ def test_empty_rings_are_the_chessboard_distance_to_an_occupied_cell():
         if occupied.any():  # brute force: against every occupied cell
             want = np.minimum(np.abs(cells[:, None] - cells[occupied][None]).max(axis=2).min(axis=1), 127)
         assert np.array_equal(empty_rings(occupied, dims), want)
+
+
+def test_a_ball_over_many_cells_is_not_marked(rock_args):
+    """reaches_inside answers True, unread, for a box of more than MARK_CELLS cells: a ball grown over many
+    empty rings is not worth the reads (it stays unmarked, and its masses read their cell state)."""
+    from sim.kernels.mesh_collisions import MARK_CELLS, reaches_inside
+    mesh, args = rock_args
+    corner = mesh.lo + 0.5 * mesh.cell  # an OUTSIDE cell of the empty layer about the mesh: no INSIDE near
+    g = grid_arrays(args)
+    assert not reaches_inside(args.cell_state, g, 0, *corner, 0.4 * mesh.cell)
+    assert reaches_inside(args.cell_state, g, 0, *corner, MARK_CELLS ** (1 / 3) * mesh.cell)
