@@ -35,7 +35,8 @@ import numpy as np
 from numba import njit, prange
 
 from sim.kernels.mesh_nearest import push_out
-from sim.kernels.mesh_query import NEAR, TIE, TRI_COLUMNS, first_crossing, gather_near, grid_arrays, listed_crossing
+from sim.kernels.mesh_query import (NEAR, TIE, TRI_COLUMNS, cell_span, first_crossing, gather_near, grid_arrays,
+                                    listed_crossing)
 from sim.kernels.surface import SURFACE_OFFSET
 
 __all__ = ["MeshArgs", "collide_meshes", "collide_meshes_shared", "INSIDE", "OCCUPIED", "OUTSIDE", "TRI_COLUMNS", "NEAR"]
@@ -90,15 +91,6 @@ def _cell_state(cell_state, g, m, px, py, pz):
 
 
 @njit(cache=True, inline="always")
-def _cells_between(f0, f1, n):
-    """The cells [first, last] along one axis that _cell_state gives the coordinates whose fractions lie in
-    [f0, f1] and on the grid (off it, _cell_state says OUTSIDE)."""
-    first = 0 if not f0 > 0.0 else (n if f0 >= n else int(f0))
-    last = -1 if not f1 >= 0.0 else (n - 1 if f1 >= n else int(f1))
-    return first, last
-
-
-@njit(cache=True, inline="always")
 def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     """Whether _cell_state may say INSIDE for a point within r of c. A cell index along an axis is monotone in
     the coordinate, so the cells of the ball's box hold every such point. Callers pad r by the margin, far
@@ -106,9 +98,9 @@ def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     _, _, _, _, _, lo, cell, dims, cell_offset, _, _ = g
     inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = _cells_between((cx - r - lo[m, 0]) * inv_h, (cx + r - lo[m, 0]) * inv_h, nx)
-    j0, j1 = _cells_between((cy - r - lo[m, 1]) * inv_h, (cy + r - lo[m, 1]) * inv_h, ny)
-    k0, k1 = _cells_between((cz - r - lo[m, 2]) * inv_h, (cz + r - lo[m, 2]) * inv_h, nz)
+    i0, i1 = cell_span(lo[m, 0], inv_h, nx, cx - r, cx + r)
+    j0, j1 = cell_span(lo[m, 1], inv_h, ny, cy - r, cy + r)
+    k0, k1 = cell_span(lo[m, 2], inv_h, nz, cz - r, cz + r)
     if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > MARK_CELLS:
         return True  # a ball grown over many empty rings: not worth reading them all, so it is not marked
     for k in range(k0, k1 + 1):

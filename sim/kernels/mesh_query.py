@@ -32,7 +32,7 @@ def grid_arrays(args):
 
 
 @njit(cache=True, inline="always")
-def _span(lo, inv_h, n, a, b):
+def cell_span(lo, inv_h, n, a, b):
     """Cells [first, last] of one axis that the interval between a and b touches, clipped to 0..n-1 (a point
     within rounding of a cell's face may fall either side: the triangles are binned with a margin)."""
     first = (min(a, b) - lo) * inv_h
@@ -90,9 +90,9 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
     margin = margins[m]
     inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = _span(lo[m, 0], inv_h, nx, sx, xx)
-    j0, j1 = _span(lo[m, 1], inv_h, ny, sy, xy)
-    k0, k1 = _span(lo[m, 2], inv_h, nz, sz, xz)
+    i0, i1 = cell_span(lo[m, 0], inv_h, nx, sx, xx)
+    j0, j1 = cell_span(lo[m, 1], inv_h, ny, sy, xy)
+    k0, k1 = cell_span(lo[m, 2], inv_h, nz, sz, xz)
     best, best_t = -1, 2.0
     base = cell_offset[m]
     # the faces of the box of cells read (x is inside it, or off the grid, where nothing lies)
@@ -164,9 +164,9 @@ def gather_near(g, m, px, py, pz, near_row, dist):
     reach = NEAR_REACH * h
     inv_h = 1.0 / h
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = _span(lo[m, 0], inv_h, nx, px - reach, px + reach)
-    j0, j1 = _span(lo[m, 1], inv_h, ny, py - reach, py + reach)
-    k0, k1 = _span(lo[m, 2], inv_h, nz, pz - reach, pz + reach)
+    i0, i1 = cell_span(lo[m, 0], inv_h, nx, px - reach, px + reach)
+    j0, j1 = cell_span(lo[m, 1], inv_h, ny, py - reach, py + reach)
+    k0, k1 = cell_span(lo[m, 2], inv_h, nz, pz - reach, pz + reach)
     base = cell_offset[m]
     cut = reach  # beyond the cube's faces (or off the grid, where nothing lies)
     count = 0
