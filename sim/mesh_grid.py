@@ -5,6 +5,7 @@ The cell is twice the mesh's mean edge, grown where the grid would pass MAX_CELL
 triangles whatever the mesh's size and a mass's query costs the same at 1k or 300k triangles. Empty cells are
 sorted once into outside and (for a closed mesh) inside, by a flood fill from the grid's border and one
 winding number per enclosed region, and each learns how many rings of empty cells lie about it (empty_rings).
+Each corner of the grid learns its distance to the mesh, up to a cell (corner_distances).
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
+from sim.kernels.mesh_nearest import corner_distances
 from sim.kernels.mesh_query import EMPTY_MAX
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
@@ -39,6 +41,7 @@ class MeshCollider:
     cell_tris: np.ndarray  # (E,)
     cell_state: np.ndarray  # (C,) int8
     cell_empty: np.ndarray  # (C,) int8 empty_rings
+    corner_dist: np.ndarray  # ((nx + 1) (ny + 1) (nz + 1),) float32 corner_distances, rounded down
     cell_planes: np.ndarray  # (E, 4) float32 (cell_planes), built with the grid: shared by every simulator
     cell_spheres: np.ndarray  # (E, 4) float32 (cell_spheres)
 
@@ -255,8 +258,15 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
                 state[cells] = INSIDE
     return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
                         lo, cell, dims, cell_start, cell_tris, state, empty_rings(occupied, dims),
+                        rounded_down(corner_distances(tri, cell_start, cell_tris, lo, cell, dims)),
                         cell_planes(tri, cell_tris),
                         cell_spheres(vertices, triangles, cell_tris))
+
+
+def rounded_down(values: np.ndarray) -> np.ndarray:
+    """float32 copies no larger than the float64 values (lower bounds stay lower bounds, in half the memory)."""
+    single = values.astype(np.float32)
+    return np.where(single > values, np.nextafter(single, np.float32(-np.inf)), single)
 
 
 def cell_planes(tri, cell_tris) -> np.ndarray:
@@ -292,6 +302,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
     vertex_offset = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
     cell_offset = np.cumsum([0] + [m.cell_state.size for m in meshes])
     entry_offset = np.cumsum([0] + [m.cell_tris.size for m in meshes])
+    corner_offset = np.cumsum([0] + [m.corner_dist.size for m in meshes])
 
     def cat(arrays, shape, dtype):
         joined = arrays[0] if len(arrays) == 1 else np.concatenate(arrays) if arrays else np.zeros(shape, dtype)
@@ -321,6 +332,8 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         margin=np.array([plane_margin(m) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
         cell_empty=cat([m.cell_empty for m in meshes], (0,), np.int8),
+        corner_dist=cat([m.corner_dist for m in meshes], (0,), np.float32),
+        corner_offset=np.ascontiguousarray(corner_offset[:-1], dtype=np.int64),
         bounds=cat([np.concatenate([m.vertices.min(0), m.vertices.max(0)])[None] for m in meshes], (0, 6),
                    np.float64),
         friction=np.array([m.friction for m in meshes], dtype=np.float64),

@@ -35,8 +35,8 @@ import numpy as np
 from numba import njit, prange
 
 from sim.kernels.mesh_nearest import push_out
-from sim.kernels.mesh_query import (NEAR, TIE, TRI_COLUMNS, cell_span, first_crossing, gather_near, grid_arrays,
-                                    listed_crossing)
+from sim.kernels.mesh_query import (NEAR, TIE, TRI_COLUMNS, cell_span, distance_bound, first_crossing, gather_near,
+                                    grid_arrays, listed_crossing)
 from sim.kernels.surface import SURFACE_OFFSET
 
 __all__ = ["MeshArgs", "collide_meshes", "collide_meshes_shared", "INSIDE", "OCCUPIED", "OUTSIDE", "TRI_COLUMNS", "NEAR"]
@@ -66,13 +66,15 @@ class MeshArgs(NamedTuple):
     margin: np.ndarray  # (M,) how far a float32 plane distance can be from the exact one, and more
     cell_state: np.ndarray  # (C,) int8 OUTSIDE / INSIDE / OCCUPIED
     cell_empty: np.ndarray  # (C,) int8 chessboard distance in cells to the nearest occupied cell (0: occupied)
+    corner_dist: np.ndarray  # (K,) float32 each grid corner's distance to its mesh, up to a cell (a lower bound)
+    corner_offset: np.ndarray  # (M,) int64 first corner of the mesh in corner_dist
     bounds: np.ndarray  # (M, 6) the mesh's box: min xyz, max xyz
     friction: np.ndarray  # (M,)
     closed: np.ndarray  # (M,) bool
     after: np.ndarray  # (N, 3) scratch: where the last pass left each mass
     clear: np.ndarray  # (M, N, 4) scratch: a point and a radius about it that holds no point of a triangle...
-    near_count: np.ndarray  # (M, N) int64 ... but these many, listed in near (0: a clear ball; -1: one that no
-    #                         INSIDE cell reaches)
+    near_count: np.ndarray  # (M, N) int64 ... but these many, listed in near (0: a clear ball); -1 - count for
+    #                         a ball that no INSIDE cell reaches (ball_list)
     near: np.ndarray  # (M, N, NEAR) int64 global triangle indices
     inner: np.ndarray  # (M, N, 4) scratch: a point and radius within a listing ball that no listed plane reaches
     first: np.ndarray  # (1,) bool: the next pass is the first (after holds nothing yet)
@@ -81,7 +83,7 @@ class MeshArgs(NamedTuple):
 
 @njit(cache=True, inline="always")
 def _cell_state(cell_state, g, m, px, py, pz):
-    _, _, _, _, _, lo, cell, dims, cell_offset, _, _ = g
+    _, _, _, _, _, lo, cell, dims, cell_offset, _, _, _, _ = g
     h = cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
     fi, fj, fk = (px - lo[m, 0]) / h, (py - lo[m, 1]) / h, (pz - lo[m, 2]) / h
@@ -95,7 +97,7 @@ def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     """Whether _cell_state may say INSIDE for a point within r of c. A cell index along an axis is monotone in
     the coordinate, so the cells of the ball's box hold every such point. Callers pad r by the margin, far
     beyond the rounding of an in-ball test and of a product by 1 / h where _cell_state divides by h."""
-    _, _, _, _, _, lo, cell, dims, cell_offset, _, _ = g
+    _, _, _, _, _, lo, cell, dims, cell_offset, _, _, _, _ = g
     inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
     i0, i1 = cell_span(lo[m, 0], inv_h, nx, cx - r, cx + r)
@@ -125,17 +127,27 @@ def in_ball(cx, cy, cz, r2, px, py, pz):
 
 
 @njit(cache=True, inline="always")
+def ball_list(code):
+    """MeshArgs.near_count's code: (the triangles a ball lists, whether it is marked: no INSIDE cell reaches it)."""
+    return (code, False) if code >= 0 else (-code - 1, True)
+
+
+@njit(cache=True, inline="always")
 def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
     """first_crossing, answered from mass i's ball where it lists `listed` > 0 triangles and holds the path:
     (triangle, fraction, clearance, whether the grid was read); from the list, the clearance is that of the
-    listed planes alone."""
+    listed planes alone. Where the grid's corners put the mesh farther from x than s is, the path crosses
+    nothing and the grid is not read (but counts as read: the clearance is the whole mesh's)."""
     cx, cy, cz, r2 = ball
     if listed > 0 and in_ball(cx, cy, cz, r2, sx, sy, sz) and in_ball(cx, cy, cz, r2, xx, xy, xz):
         t, f, room = listed_crossing(g[0], near, listed, m, i, sx, sy, sz, xx, xy, xz)
         if t != TIE:
             return t, f, room, False
+    bound = distance_bound(g, m, xx, xy, xz)
+    if bound > 0.0 and in_ball(xx, xy, xz, bound * bound, sx, sy, sz):
+        return -1, 2.0, bound, True
     t, f, room = first_crossing(g, m, sx, sy, sz, xx, xy, xz)
-    return t, f, room, True
+    return t, f, max(room, bound), True
 
 
 # _nrt=False: no reference counting (see sim.kernels.substeps, whose substep loops are compiled the same way):
@@ -145,12 +157,14 @@ def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
 @njit(cache=True, fastmath=False, _nrt=False)
 def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, near_count, near, inner, bounds,
                closed, friction, cell_state, tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims,
-               cell_offset, margin, cell_empty, vertex_normals, tri_vertices, edge_normals, point, normal, dist):
+               cell_offset, margin, cell_empty, corner_dist, corner_offset, vertex_normals, tri_vertices, edge_normals,
+               point, normal, dist):
     """Every mesh on the free masses i0..i1-1 (see the module's docstring); contacts[i] = 1 where a mesh moved
     mass i. A mass reads and writes only its own rows: any split of the masses gives the same bytes. MeshArgs
     comes as its arrays, which a share on numba's threads can take; point and normal (3,) and dist (NEAR,) are
     scratch."""
-    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty)
+    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty,
+         corner_dist, corner_offset)
     normals = (vertex_normals, tri_vertices, edge_normals)
     for i in range(i0, i1):
         if pinned[i]:
@@ -165,20 +179,21 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                     (moved and overlaps(bounds, m, ax, ay, az, xx, xy, xz, pad))):
                 continue
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
-            listed = 0  # triangles the ball lists, where it holds every point of the paths
+            listed, marked = 0, False  # the ball's list and mark (ball_list), where it holds every point of the paths
             if not first and radius > 0.0:
                 r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2, (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2,
                          (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
                 if r2 < radius * radius:
-                    listed = near_count[m, i]
-                    held = listed <= 0  # a clear ball: no crossing
+                    listed, marked = ball_list(near_count[m, i])
+                    held = listed == 0  # a clear ball: no crossing
                     if not held and inner[m, i, 3] > 0.0:  # or an inner ball: no listed plane comes near
                         jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
                         held = max((xx - jx) ** 2 + (xy - jy) ** 2 + (xz - jz) ** 2,
                                    (sx - jx) ** 2 + (sy - jy) ** 2 + (sz - jz) ** 2,
                                    (ax - jx) ** 2 + (ay - jy) ** 2 + (az - jz) ** 2) < jr * jr
                     if held:  # (only an unmarked clear ball may reach an INSIDE cell)
-                        if listed == 0 and closed[m] and _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE:
+                        if (listed == 0 and not marked and closed[m] and
+                                _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE):
                             if push_out(g, normals, m, x, i, point, normal):
                                 contacts[i] = 1
                         continue
@@ -204,7 +219,8 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                         settled = not unmarked
                     elif not grid:  # the list answered: the ball about x that no listed plane reaches, in its ball
                         room = min(room, radius - np.sqrt((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2)) - margin[m]
-                        if not (closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])):
+                        if not (closed[m] and not marked and
+                                reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])):
                             inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3] = xx, xy, xz, room
                             settled = True
                     break
@@ -225,7 +241,8 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 listed, room = gather_near(g, m, xx, xy, xz, near[m, i], dist)
                 if room > 0.0:
                     clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
-                    near_count[m, i] = listed
+                    unmarked = closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])
+                    near_count[m, i] = listed if unmarked else -1 - listed  # (its inner balls lie inside it)
                     inner[m, i, 3] = -1.0  # it was inside the old ball
                 else:  # near[m, i] no longer holds the old ball's list: that ball goes too (the new point is
                     clear[m, i, 3] = -1.0  # outside it whenever no ball fits here, so no path reaches it)
@@ -249,8 +266,8 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
     first, count, after, clear, near_count, near, inner = (args.first[0], args.count, args.after, args.clear,
                                                            args.near_count, args.near, args.inner)
     bounds, closed, friction, cell_state = args.bounds, args.closed, args.friction, args.cell_state
-    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty = \
-        grid_arrays(args)
+    (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty,
+     corner_dist, corner_offset) = grid_arrays(args)
     vertex_normals, tri_vertices, edge_normals = args.vertex_normals, args.tri_vertices, args.edge_normals
     scratch = args.scratch
     for part in prange(shares):
@@ -261,7 +278,8 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
                        near_count=near_count, near=near, inner=inner, bounds=bounds, closed=closed, friction=friction,
                        cell_state=cell_state, tri=tri, cell_planes=cell_planes, cell_spheres=cell_spheres,
                        cell_start=cell_start, cell_tris=cell_tris, lo=lo, cell=cell, dims=dims,
-                       cell_offset=cell_offset, margin=margin, cell_empty=cell_empty, vertex_normals=vertex_normals,
+                       cell_offset=cell_offset, margin=margin, cell_empty=cell_empty, corner_dist=corner_dist,
+                       corner_offset=corner_offset, vertex_normals=vertex_normals,
                        tri_vertices=tri_vertices, edge_normals=edge_normals, point=point, normal=normal, dist=dist)
     args.first[0] = False
 

@@ -15,16 +15,17 @@ same trajectory wherever the limit does not pull a mass through the floor.
 """
 from numba import njit
 
-from sim.kernels.mesh_collisions import MAX_CROSSINGS, crossing_of, in_ball, overlaps
+from sim.kernels.mesh_collisions import MAX_CROSSINGS, ball_list, crossing_of, in_ball, overlaps
 from sim.kernels.mesh_query import grid_arrays
 from sim.kernels.surface import SURFACE_OFFSET
 
 
 @njit(cache=True, fastmath=False, _nrt=False)  # no reference counts: see mesh_collisions.mesh_range
 def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, bounds, tri, cell_planes, cell_spheres,
-               cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty):
+               cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty, corner_dist, corner_offset):
     """Masses i0..i1-1 (see the module's docstring). Returns how many it moved."""
-    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty)
+    g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty,
+         corner_dist, corner_offset)
     held = 0
     for i in range(i0, i1):
         sx, sy, sz = after[i, 0], after[i, 1], after[i, 2]
@@ -37,8 +38,8 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, 
                 continue
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
             r2 = radius * radius
-            listed = near_count[m, i] if radius > 0.0 else 0
-            if (radius > 0.0 and listed <= 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
+            listed = ball_list(near_count[m, i])[0] if radius > 0.0 else 0
+            if (radius > 0.0 and listed == 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
                     and in_ball(cx, cy, cz, r2, xx, xy, xz)):
                 continue  # the move lies in a ball that holds no point of the mesh
             jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
@@ -73,11 +74,11 @@ def hold_meshes(x, pinned, args):
     masses). Returns how many it moved."""
     if args.count == 0:
         return 0
-    tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty = \
-        grid_arrays(args)
+    (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty,
+     corner_dist, corner_offset) = grid_arrays(args)
     return hold_range(x=x, pinned=pinned, i0=0, i1=x.shape[0], count=args.count, after=args.after,
                       clear=args.clear, near_count=args.near_count, near=args.near, inner=args.inner,
                       bounds=args.bounds, tri=tri,
                       cell_planes=cell_planes, cell_spheres=cell_spheres, cell_start=cell_start,
                       cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin,
-                      cell_empty=cell_empty)
+                      cell_empty=cell_empty, corner_dist=corner_dist, corner_offset=corner_offset)

@@ -1,8 +1,10 @@
 """The nearest point of a mesh to a point, with the pseudo-normal that tells its inside (Baerentzen and Aanaes
 2005): how a mass found inside a closed mesh goes out, and how a ball about a resting mass learns which
-triangles lie near it (sim.kernels.mesh_query.gather_near). `g` is sim.kernels.mesh_query.grid_arrays."""
+triangles lie near it (sim.kernels.mesh_query.gather_near); and, once per mesh, how far each corner of its grid
+lies from it (corner_distances, for sim.kernels.mesh_query.distance_bound). `g` is
+sim.kernels.mesh_query.grid_arrays."""
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from sim.kernels.surface import SURFACE_OFFSET
 
@@ -67,7 +69,7 @@ def pseudo_normal(tri, normals, t, feature, normal):
 def nearest_surface(g, normals, m, px, py, pz, point, normal):
     """Nearest point of mesh m to p into `point`, its pseudo-normal into `normal`; the cells are searched in
     growing shells until the best distance is inside the searched block. Returns False for no triangles."""
-    tri, _, _, cell_start, cell_tris, lo_all, cell, dims_all, cell_offset, _, _ = g  # grid_arrays
+    tri, _, _, cell_start, cell_tris, lo_all, cell, dims_all, cell_offset, _, _, _, _ = g  # grid_arrays
     h = cell[m]
     nx, ny, nz = dims_all[m, 0], dims_all[m, 1], dims_all[m, 2]
     lx, ly, lz = lo_all[m, 0], lo_all[m, 1], lo_all[m, 2]
@@ -115,3 +117,28 @@ def push_out(g, normals, m, x, i, point, normal):
     for c in range(3):
         x[i, c] = point[c] + SURFACE_OFFSET * normal[c] / length
     return True
+
+
+@njit(cache=True, parallel=True)
+def corner_distances(tri, cell_start, cell_tris, lo, h, dims):
+    """The distance from each corner of a mesh's grid to its nearest triangle, capped at one cell: (nx + 1) *
+    (ny + 1) * (nz + 1) values, x fastest. A triangle with a point within a cell's side of a corner (on every
+    axis) is listed by one of the corner's eight cells, so those alone decide; none there: at least a cell away.
+    A degenerate triangle's NaN counts as touching the corner."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    out = np.empty((nx + 1) * (ny + 1) * (nz + 1))
+    for k in prange(nz + 1):
+        for j in range(ny + 1):
+            for i in range(nx + 1):
+                vx, vy, vz = lo[0] + i * h, lo[1] + j * h, lo[2] + k * h
+                best = h
+                for ck in range(max(k - 1, 0), min(k, nz - 1) + 1):
+                    for cj in range(max(j - 1, 0), min(j, ny - 1) + 1):
+                        for ci in range(max(i - 1, 0), min(i, nx - 1) + 1):
+                            c = ci + nx * (cj + ny * ck)
+                            for e in range(cell_start[c], cell_start[c + 1]):
+                                _, qx, qy, qz = closest_point(tri, cell_tris[e], vx, vy, vz)
+                                d = np.sqrt((vx - qx) ** 2 + (vy - qy) ** 2 + (vz - qz) ** 2)
+                                best = min(best, d) if d >= 0.0 else 0.0
+                out[i + (nx + 1) * (j + (ny + 1) * k)] = best
+    return out

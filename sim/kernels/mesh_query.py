@@ -28,7 +28,7 @@ EMPTY_MAX = 127  # MeshArgs.cell_empty's cap (int8)
 def grid_arrays(args):
     """The grid's arrays out of MeshArgs, read once a pass (a field read per mass takes a reference count)."""
     return (args.tri, args.cell_planes, args.cell_spheres, args.cell_start, args.cell_tris, args.lo, args.cell,
-            args.dims, args.cell_offset, args.margin, args.cell_empty)
+            args.dims, args.cell_offset, args.margin, args.cell_empty, args.corner_dist, args.corner_offset)
 
 
 @njit(cache=True, inline="always")
@@ -86,7 +86,7 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
     sim.kernels.mesh_collisions). Coordinates come as scalars: array views made per mass cost more than the
     test itself; `g` is grid_arrays(args). Where every cell read is empty, the clearance reaches as far as the
     empty cells about them (MeshArgs.cell_empty): far from the surface a mass's ball is not held to its cell."""
-    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, cell_empty = g
+    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, cell_empty, _, _ = g
     margin = margins[m]
     inv_h = 1.0 / cell[m]
     nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
@@ -134,6 +134,32 @@ def first_crossing(g, m, sx, sy, sz, xx, xy, xz):
 
 
 @njit(cache=True, inline="always")
+def distance_bound(g, m, px, py, pz):
+    """A lower bound on the distance from p to mesh m, less the margin (negative near the surface or off the
+    grid): the better of the corners of p's cell (a corner's distance less p's distance to it: the triangle
+    inequality) and of its empty rings (no triangle in the cube of cells about p's that they leave empty).
+    It holds for any point, so a path that stays within it of p crosses nothing."""
+    lo, cell, dims, cell_offset, margins, cell_empty, corner_dist, corner_offset = (g[5], g[6], g[7], g[8], g[9],
+                                                                                   g[10], g[11], g[12])
+    h = cell[m]
+    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
+    fx, fy, fz = (px - lo[m, 0]) / h, (py - lo[m, 1]) / h, (pz - lo[m, 2]) / h
+    if not (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny and fz >= 0.0 and fz < nz):
+        return -1.0
+    i, j, k = int(fx), int(fy), int(fz)
+    rings = cell_empty[cell_offset[m] + i + nx * (j + ny * k)]
+    best = (rings - 1 + min(fx - i, i + 1 - fx, fy - j, j + 1 - fy, fz - k, k + 1 - fz)) * h if rings > 0 else -h
+    base = corner_offset[m]
+    for dk in range(2):
+        for dj in range(2):
+            for di in range(2):  # each corner where sim.kernels.mesh_nearest.corner_distances put it
+                vx, vy, vz = lo[m, 0] + (i + di) * h, lo[m, 1] + (j + dj) * h, lo[m, 2] + (k + dk) * h
+                d = corner_dist[base + (i + di) + (nx + 1) * ((j + dj) + (ny + 1) * (k + dk))]
+                best = max(best, d - np.sqrt((px - vx) ** 2 + (py - vy) ** 2 + (pz - vz) ** 2))
+    return best - margins[m]
+
+
+@njit(cache=True, inline="always")
 def listed_crossing(tri, near, count, m, i, sx, sy, sz, xx, xy, xz):
     """first_crossing's (triangle, fraction) for a path inside mass i's ball, from its `count` listed
     triangles near[m, i]: the crossing with the smallest fraction, or TIE where two share it; then the least
@@ -158,7 +184,7 @@ def gather_near(g, m, px, py, pz, near_row, dist):
     side NEAR_REACH cells about p; a triangle's float32 bounding sphere rules it out before the exact distance.
     `cut` only shrinks and every triangle left out is at least `cut` away; the rounding of the distances is far
     below the float32 margin taken off the radius."""
-    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, _ = g
+    tri, planes, spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, _, _, _ = g
     margin = margins[m]
     h = cell[m]
     reach = NEAR_REACH * h

@@ -118,24 +118,61 @@ def test_the_mesh_pass_on_threads_gives_one_threads_bytes(make_scene):
     assert contacts > 0
 
 
+def reading_the_grid(simulator):
+    """The simulator's mesh pass knowing no corner distance and no empty ring: no path is answered from them
+    (distance_bound), and a query's clearance is not grown."""
+    corrections = simulator.integrator.corrections
+    meshes = corrections.args.colliders.meshes
+    unknown = meshes._replace(corner_dist=np.full_like(meshes.corner_dist, -np.inf),
+                              cell_empty=np.zeros_like(meshes.cell_empty))
+    corrections.args = corrections.args._replace(colliders=corrections.args.colliders._replace(meshes=unknown))
+    return unknown
+
+
 def test_the_balls_change_no_bit_of_the_drape(make_scene):
-    """A drape that erases every ball before each substep (so that every pass reads the grid) against one that
-    keeps them: the same bytes at every substep, while the shortcuts are taken (inner balls, marked clear
-    balls) and the cloth rests and slides on the rock."""
+    """A drape that erases every ball before each substep and knows no corner distance nor empty ring (so
+    that every pass reads the grid) against one that keeps them: the same bytes at every substep, while the shortcuts are taken
+    (inner balls, marked clear and listing balls, paths answered from the corners) and the cloth rests and
+    slides on the rock."""
     model = drape_over_rock(make_scene, 24)
-    kept, erased = Simulator(model, parallel=False), Simulator(model, parallel=False)
-    balls = erased.integrator.corrections.args.colliders.meshes
+    kept, erased, plain = (Simulator(model, parallel=False) for _ in range(3))
+    balls = reading_the_grid(erased)
+    plain_balls = reading_the_grid(plain)  # keeps its balls, but knows no corner distance nor empty ring
     mesh = kept.integrator.corrections.args.colliders.meshes
-    inner_used = marked = 0
+    inner_used = marked = marked_lists = 0
+    room, plain_room = 0.0, 0.0  # the clear balls' radii, summed over the substeps
     for _ in range(60 * model.substeps):  # the cloth meets the rock at frame 33, then slides down it
         balls.clear[..., 3] = -1.0
         balls.inner[..., 3] = -1.0
-        kept.advance(1)
-        erased.advance(1)
+        for simulator in (kept, erased, plain):
+            simulator.advance(1)
         assert kept.state.positions.tobytes() == erased.state.positions.tobytes()
+        assert kept.state.positions.tobytes() == plain.state.positions.tobytes()
+        room += mesh.clear[..., 3][mesh.near_count >= -1].clip(0.0).sum()
+        plain_room += plain_balls.clear[..., 3][plain_balls.near_count >= -1].clip(0.0).sum()
         inner_used += int((mesh.inner[..., 3] > 0.0).sum())
         marked += int(((mesh.near_count == -1) & (mesh.clear[..., 3] > 0.0)).sum())
-    assert inner_used > 1000 and marked > 1000
+        marked_lists += int(((mesh.near_count < -1) & (mesh.clear[..., 3] > 0.0)).sum())
+    assert inner_used > 1000 and marked > 1000 and marked_lists > 1000
+    assert room > 1.2 * plain_room  # the corners and rings make larger clear balls
+
+
+def test_a_marked_ball_reaches_no_inside_cell(make_scene):
+    """Every marked ball of a drape (clear or listing, near_count < 0) against reaches_inside: the masses in
+    it, and in the inner balls of a listing one, skip the cell-state read."""
+    from sim.kernels.mesh_collisions import reaches_inside
+    model = drape_over_rock(make_scene, 24)
+    simulator = Simulator(model, parallel=False)
+    args = simulator.integrator.corrections.args.colliders.meshes
+    g = grid_arrays(args)
+    checked = 0
+    for _ in range(8):
+        simulator.advance(7 * model.substeps)
+        for i in np.flatnonzero((args.near_count[0] < 0) & (args.clear[0, :, 3] > 0.0)):
+            centre, radius = args.clear[0, i, :3], args.clear[0, i, 3]
+            assert not reaches_inside(args.cell_state, g, 0, *centre, radius + args.margin[0])
+            checked += args.near_count[0, i] < -1
+    assert checked > 50  # listing balls among them
 
 
 def test_an_inner_ball_holds_no_point_of_the_mesh(make_scene):
@@ -212,3 +249,36 @@ def test_a_ball_over_many_cells_is_not_marked(rock_args):
     g = grid_arrays(args)
     assert not reaches_inside(args.cell_state, g, 0, *corner, 0.4 * mesh.cell)
     assert reaches_inside(args.cell_state, g, 0, *corner, MARK_CELLS ** (1 / 3) * mesh.cell)
+
+
+def test_a_corner_distance_bound_holds_no_point_of_the_mesh(rock_args):
+    """distance_bound against the distance to every triangle, from points on both sides of the surface out
+    to a few cells: never above it, and within a factor of a few of it away from the surface (where it
+    answers the paths of hovering masses without reading the grid)."""
+    from sim.kernels.mesh_query import distance_bound
+    mesh, args = rock_args
+    g = grid_arrays(args)
+    ratios = []
+    for point in surface_points(mesh, 400, 1.5 * mesh.cell, seed=9):
+        bound, true = distance_bound(g, 0, *point), distances_to_every_triangle(mesh, point).min()
+        assert bound < true
+        if true > 0.3 * mesh.cell:
+            ratios.append(bound / true)
+    assert len(ratios) > 100 and np.median(ratios) > 0.25
+    assert distance_bound(g, 0, *(mesh.lo - 1.0)) < 0.0  # off the grid: no bound
+
+
+def test_corner_distances_against_brute_force(rock_args):
+    """Each corner's distance, capped at a cell, is the brute-force distance to the nearest triangle (a few
+    hundred corners, near the surface and away from it)."""
+    mesh, _ = rock_args
+    nx, ny, nz = mesh.dims
+    rng = np.random.default_rng(10)
+    near = 0
+    for index in rng.integers(0, mesh.corner_dist.size, 300):
+        i, j, k = index % (nx + 1), (index // (nx + 1)) % (ny + 1), index // ((nx + 1) * (ny + 1))
+        corner = mesh.lo + np.array([i, j, k]) * mesh.cell
+        want = min(distances_to_every_triangle(mesh, corner).min(), mesh.cell)
+        assert mesh.corner_dist[index] <= want and mesh.corner_dist[index] > want - 1e-6 * mesh.cell
+        near += want < mesh.cell
+    assert near > 20
