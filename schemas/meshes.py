@@ -1,6 +1,8 @@
 """Collider meshes: a scene's `mesh` entries read from their files and placed in the world.
 
-OBJ, PLY and STL are read with trimesh, USD (.usd, .usda, .usdc) with pxr when the `usd` extra is installed.
+OBJ, PLY and STL are read with trimesh, USD (.usd, .usda, .usdc) with pxr when the `usd` extra is installed;
+a PLY of triangle strips (a `tristrips` element, as in older scans such as Cyberware's), which trimesh reads as
+no faces, with plyfile.
 A mesh is placed by scale, then rotation (degrees about x, then y, then z, fixed axes), then origin. `sim`
 never sees a file: the simulate stage hands it the world-space arrays that `scene_meshes` returns.
 
@@ -65,7 +67,44 @@ def _read_trimesh(path: Path):
                             f"{str(exc).splitlines()[0] if str(exc) else 'malformed'}") from None
     vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
+    if faces.shape[0] == 0 and path.suffix.lower() == ".ply":
+        return _read_ply_strips(path)
     return vertices, faces
+
+
+def _read_ply_strips(path: Path):
+    """A PLY's vertices and its `tristrips` element as triangles (none: no triangles)."""
+    import plyfile
+    try:
+        ply = plyfile.PlyData.read(str(path))
+    except Exception as exc:  # plyfile raises its own PlyParseError and numpy's errors on a malformed file
+        raise MeshFileError(f"cannot read as PLY: {exc.__class__.__name__}: {str(exc).splitlines()[0]}") from None
+    names = [element.name for element in ply.elements]
+    if ("vertex" not in names or "tristrips" not in names or
+            not {"x", "y", "z"} <= set(ply["vertex"].data.dtype.names) or
+            "vertex_indices" not in ply["tristrips"].data.dtype.names):
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
+    vertices = np.column_stack([np.asarray(ply["vertex"][axis], dtype=np.float64) for axis in "xyz"])
+    rows = [np.asarray(row, dtype=np.int64) for row in ply["tristrips"]["vertex_indices"]]
+    return vertices, strips_to_triangles(np.concatenate([np.append(row, -1) for row in rows]) if rows else
+                                         np.zeros(0, dtype=np.int64))
+
+
+def strips_to_triangles(indices: np.ndarray) -> np.ndarray:
+    """Triangle strips, one after another with -1 between them, as (T, 3) triangles: each window of three in a
+    strip is a triangle, every second one turned so that the strip keeps one winding; the degenerate ones a
+    strip uses to turn corners or join pieces are left out."""
+    indices = np.asarray(indices, dtype=np.int64)
+    if indices.size < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    window = np.stack([indices[:-2], indices[1:-1], indices[2:]], axis=1)
+    positions = np.arange(indices.size)
+    last_restart = np.maximum.accumulate(np.where(indices < 0, positions, -1))  # at or before each position
+    odd = (positions[:-2] - last_restart[:-2] - 1) % 2 == 1
+    triangles = np.where(odd[:, None], window[:, [1, 0, 2]], window)
+    keep = ((window >= 0).all(axis=1) & (triangles[:, 0] != triangles[:, 1]) & (triangles[:, 1] != triangles[:, 2])
+            & (triangles[:, 0] != triangles[:, 2]))
+    return np.ascontiguousarray(triangles[keep])
 
 
 def _read_usd(path: Path):
