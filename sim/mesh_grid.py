@@ -18,6 +18,7 @@ from numba import njit
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
 from sim.kernels.mesh_nearest import corner_distances
 from sim.kernels.mesh_query import EMPTY_MAX
+from sim.mesh_topology import pseudo_normals, shared_vertices, winding_number
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
 CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
@@ -26,7 +27,7 @@ CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query 
 @dataclass(frozen=True, eq=False)
 class MeshCollider:
     """One mesh of the scene in world space, with its grid."""
-    vertices: np.ndarray  # (V, 3) float64
+    vertices: np.ndarray  # (V, 3) float64, the file's (coincident ones made one where that closes it)
     triangles: np.ndarray  # (T, 3) int64, in the file's order
     sorted_triangles: np.ndarray  # (T, 3) the same in spatial_order: the rows of tri and of the grid's lists
     friction: float
@@ -50,18 +51,6 @@ class MeshCollider:
         return self.triangles.shape[0]
 
 
-def is_closed(triangles: np.ndarray) -> bool:
-    """Every directed edge once and its reverse once: a closed, consistently wound surface."""
-    directed = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    n = int(triangles.max()) + 1
-    keys = np.sort(directed[:, 0] * n + directed[:, 1])  # sorted, not np.unique: 5x faster at 300k triangles
-    if (keys[1:] == keys[:-1]).any():
-        return False
-    reverse = directed[:, 1] * n + directed[:, 0]
-    found = np.minimum(np.searchsorted(keys, reverse), keys.size - 1)
-    return bool((keys[found] == reverse).all())
-
-
 def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     a, b, c = (vertices[triangles[:, k]] for k in range(3))
     e1, e2 = b - a, c - a
@@ -73,27 +62,6 @@ def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     den = d00 * d11 - d01 * d01
     inv = np.where(ok & (den > 0), 1.0 / np.where(den > 0, den, 1.0), 0.0)
     return np.ascontiguousarray(np.column_stack([a, normal, e1, e2, d00, d01, d11, inv]))
-
-
-def pseudo_normals(vertices, triangles, normals):
-    """Angle-weighted vertex normals and per-triangle edge normals (the sum of the two faces')."""
-    n = vertices.shape[0]
-    weighted = []
-    for k in range(3):
-        p, q, r = (vertices[triangles[:, (k + j) % 3]] for j in range(3))
-        u, v = q - p, r - p
-        cos = (u * v).sum(1) / np.maximum(np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1), 1e-300)
-        weighted.append(normals * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
-    corners, weighted = triangles.T.reshape(-1), np.concatenate(weighted)
-    # bincount sums each vertex's terms in the order given, as np.add.at would, many times faster
-    vertex = np.column_stack([np.bincount(corners, weights=weighted[:, c], minlength=n) for c in range(3)])
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    key = np.minimum(edges[:, 0], edges[:, 1]) * n + np.maximum(edges[:, 0], edges[:, 1])
-    _, inverse = np.unique(key, return_inverse=True)
-    tiled = np.tile(normals, (3, 1))
-    sums = np.column_stack([np.bincount(inverse, weights=tiled[:, c]) for c in range(3)])
-    per_edge = sums[inverse].reshape(3, -1, 3).transpose(1, 0, 2).reshape(-1, 9)
-    return vertex, np.ascontiguousarray(per_edge)
 
 
 @njit(cache=True)
@@ -197,15 +165,6 @@ def empty_rings(occupied, dims):
     return out
 
 
-def winding_number(vertices, triangles, point) -> float:
-    """Generalised winding number of a point (van Oosterom and Strackee's solid angles / 4 pi)."""
-    a, b, c = (vertices[triangles[:, k]] - point for k in range(3))
-    la, lb, lc = (np.linalg.norm(v, axis=1) for v in (a, b, c))
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))
-    den = la * lb * lc + (a * b).sum(1) * lc + (b * c).sum(1) * la + (c * a).sum(1) * lb
-    return float(np.arctan2(det, den).sum() / (2.0 * np.pi))
-
-
 def spatial_order(vertices, triangles) -> np.ndarray:
     """Triangles sorted along a Morton (z-order) curve of their centroids, so that the rows the cloth's
     neighbouring masses read (the exact tests, the closest points) lie together in memory. On this shared
@@ -221,10 +180,9 @@ def spatial_order(vertices, triangles) -> np.ndarray:
 
 
 def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
-    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-    given = np.ascontiguousarray(triangles, dtype=np.int64)
+    vertices, given, closed = shared_vertices(np.ascontiguousarray(vertices, dtype=np.float64),
+                                              np.ascontiguousarray(triangles, dtype=np.int64))
     triangles = np.ascontiguousarray(given[spatial_order(vertices, given)])
-    closed = is_closed(triangles)
     tri = triangle_table(vertices, triangles)
     normals = tri[:, 3:6]
     if closed:  # wound inwards: turn the normals so that they point out (crossings do not care)
