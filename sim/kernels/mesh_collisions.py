@@ -23,9 +23,11 @@ faces of the box those cells fill. A mass that crossed the mesh and moves slowly
 few triangles within it (sim.kernels.mesh_query.gather_near): while its paths stay inside, only those are
 tested. Where the list answers that the path crosses nothing, an inner ball about the mass that no listed
 triangle's plane reaches skips even those tests while the paths stay inside it (a mass sliding over a rock
-crossed it about one substep in sixteen). A clear ball whose cells hold no INSIDE cell is
-marked (near_count -1), so that the masses inside it skip the cell-state read. A ball is a fact about the mesh
-in its own frame, valid for every later pass.
+crossed it about one substep in sixteen). A ball whose cells hold no INSIDE cell is marked when it is made
+(near_count -1 for a clear ball, -1 - count for a listing one: ball_list), so that the masses inside it, and the
+inner balls of a listing one, skip the cell-state reads. Where the grid's corners put the mesh farther from a
+path's end than its start is (sim.kernels.mesh_query.distance_bound), the path is answered without the grid.
+A ball is a fact about the mesh in its own frame, valid for every later pass.
 A mass reads and writes only its own rows, so the pass runs in shares of the masses on the substep loop's
 threads (collide_meshes_shared) with the bytes of one thread.
 """
