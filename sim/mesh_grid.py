@@ -1,11 +1,12 @@
 """The static structure of the mesh colliders, built once per scene: per-triangle planes, pseudo-normals and a
 uniform grid of triangles (sim.kernels.mesh_collisions reads it).
 
-The cell is twice the mesh's mean edge, grown where the grid would pass MAX_CELLS, so a cell holds a few
+The cell is the mesh's mean edge (CELL_EDGES), grown where the grid would pass MAX_CELLS, so a cell holds a few
 triangles whatever the mesh's size and a mass's query costs the same at 1k or 300k triangles. Empty cells are
 sorted once into outside and (for a closed mesh) inside, by a flood fill from the grid's border and one
 winding number per enclosed region, and each learns how many rings of empty cells lie about it (empty_rings).
-Each corner of the grid learns its distance to the mesh, up to a cell (corner_distances).
+Each corner of the grid learns its distance to the mesh, up to a cell (corner_distances). The per-triangle
+tables are numba loops (sim.kernels.mesh_build) with the arithmetic of the numpy they replaced.
 """
 from __future__ import annotations
 
@@ -15,10 +16,11 @@ import numba
 import numpy as np
 from numba import njit
 
+from sim.kernels.mesh_build import edge_lengths, triangle_rows, triangle_spheres, winding_numbers
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
 from sim.kernels.mesh_nearest import corner_distances
 from sim.kernels.mesh_query import EMPTY_MAX
-from sim.mesh_topology import pseudo_normals, shared_vertices, winding_number
+from sim.mesh_topology import pseudo_normals, shared_vertices
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
 CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
@@ -52,16 +54,10 @@ class MeshCollider:
 
 
 def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    a, b, c = (vertices[triangles[:, k]] for k in range(3))
-    e1, e2 = b - a, c - a
-    normal = np.cross(e1, e2)
-    length = np.linalg.norm(normal, axis=1)
-    ok = length > 0.0  # a degenerate triangle keeps a zero normal: no path crosses it
-    normal[ok] /= length[ok, None]
-    d00, d01, d11 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-    den = d00 * d11 - d01 * d01
-    inv = np.where(ok & (den > 0), 1.0 / np.where(den > 0, den, 1.0), 0.0)
-    return np.ascontiguousarray(np.column_stack([a, normal, e1, e2, d00, d01, d11, inv]))
+    """(T, TRI_COLUMNS) each triangle's row of MeshArgs.tri (sim.kernels.mesh_build.triangle_rows)."""
+    out = np.empty((triangles.shape[0], TRI_COLUMNS))
+    triangle_rows(vertices, triangles, out)
+    return out
 
 
 @njit(cache=True)
@@ -94,43 +90,48 @@ def _bin(tri_lo, tri_hi, lo, h, dims):
 
 @njit(cache=True)
 def _regions(occupied, dims):
-    """Label 6-connected regions of empty cells; region 0 touches the border (outside). -1: occupied."""
+    """Label 6-connected regions of empty cells; region 0 touches the border (outside). -1: occupied. Returns
+    (label, seeds): seeds[r - 1] is region r's first cell. The queue keeps each cell's i, j, k beside it:
+    recovering them from the index took two divisions a cell."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     label = np.full(occupied.size, -1, dtype=np.int64)
-    queue = np.empty(occupied.size, dtype=np.int64)
+    queue = np.empty((occupied.size, 3), dtype=np.int32)
+    seeds = []
     regions = 0
-    for seed in range(occupied.size):
-        if occupied[seed] or label[seed] >= 0:
-            continue
-        i, j, k = seed % nx, (seed // nx) % ny, seed // (nx * ny)
-        border = i == 0 or j == 0 or k == 0 or i == nx - 1 or j == ny - 1 or k == nz - 1
-        region = 0 if border else regions + 1
-        if not border:
-            regions += 1
-        label[seed] = region
-        head, tail = 0, 1
-        queue[0] = seed
-        while head < tail:
-            c = queue[head]
-            head += 1
-            i, j, k = c % nx, (c // nx) % ny, c // (nx * ny)
-            for d in range(6):
-                a, b, e = i, j, k
-                if d == 0: a -= 1
-                elif d == 1: a += 1
-                elif d == 2: b -= 1
-                elif d == 3: b += 1
-                elif d == 4: e -= 1
-                else: e += 1
-                if a < 0 or b < 0 or e < 0 or a >= nx or b >= ny or e >= nz:
+    for sk in range(nz):
+        for sj in range(ny):
+            for si in range(nx):
+                seed = si + nx * (sj + ny * sk)
+                if occupied[seed] or label[seed] >= 0:
                     continue
-                n = a + nx * (b + ny * e)
-                if occupied[n] or label[n] >= 0:
-                    continue
-                label[n] = region
-                queue[tail] = n
-                tail += 1
-    return label
+                border = si == 0 or sj == 0 or sk == 0 or si == nx - 1 or sj == ny - 1 or sk == nz - 1
+                region = 0 if border else regions + 1
+                if not border:
+                    regions += 1
+                    seeds.append(seed)
+                label[seed] = region
+                head, tail = 0, 1
+                queue[0, 0], queue[0, 1], queue[0, 2] = si, sj, sk
+                while head < tail:
+                    i, j, k = queue[head, 0], queue[head, 1], queue[head, 2]
+                    head += 1
+                    for d in range(6):
+                        a, b, e = i, j, k
+                        if d == 0: a -= 1
+                        elif d == 1: a += 1
+                        elif d == 2: b -= 1
+                        elif d == 3: b += 1
+                        elif d == 4: e -= 1
+                        else: e += 1
+                        if a < 0 or b < 0 or e < 0 or a >= nx or b >= ny or e >= nz:
+                            continue
+                        n = a + nx * (b + ny * e)
+                        if occupied[n] or label[n] >= 0:
+                            continue
+                        label[n] = region
+                        queue[tail, 0], queue[tail, 1], queue[tail, 2] = a, b, e
+                        tail += 1
+    return label, np.array(seeds, dtype=np.int64)
 
 
 @njit(cache=True)
@@ -169,7 +170,7 @@ def spatial_order(vertices, triangles) -> np.ndarray:
     """Triangles sorted along a Morton (z-order) curve of their centroids, so that the rows the cloth's
     neighbouring masses read (the exact tests, the closest points) lie together in memory. On this shared
     2-core machine its gain was within the noise; it costs a sort at build time."""
-    centroid = vertices[triangles].mean(axis=1)
+    centroid = np.ascontiguousarray(triangle_spheres(vertices, triangles)[:, :3])
     lo, span = centroid.min(0), np.maximum(np.ptp(centroid, 0), 1e-300)
     q = np.minimum((centroid - lo) / span * 1024, 1023).astype(np.uint64)
     code = np.zeros(len(triangles), dtype=np.uint64)
@@ -194,7 +195,7 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
                                     (np.zeros_like(vertices), np.zeros((triangles.shape[0], 9))))
     corners = vertices[triangles]
     tri_lo, tri_hi = corners.min(1), corners.max(1)
-    edges = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
+    edges = edge_lengths(vertices, triangles)
     extent = vertices.max(0) - vertices.min(0)
     size = max(float(extent.max()), 1e-9)
     cell = max(CELL_EDGES * float(edges.mean()), size * 1e-6)
@@ -206,25 +207,19 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
     cell_start, cell_tris = _bin(tri_lo - margin, tri_hi + margin, lo, cell, dims)
     occupied = np.diff(cell_start) > 0
     state = np.where(occupied, OCCUPIED, OUTSIDE).astype(np.int8)
-    if closed:
-        label = _regions(occupied, dims)
-        for region in range(1, int(label.max()) + 1):
-            cells = np.flatnonzero(label == region)
-            i, j, k = cells[0] % dims[0], (cells[0] // dims[0]) % dims[1], cells[0] // (dims[0] * dims[1])
-            centre = lo + (np.array([i, j, k]) + 0.5) * cell
-            if abs(winding_number(vertices, triangles, centre)) > 0.5:
-                state[cells] = INSIDE
+    if closed:  # each enclosed region is inside or not as a whole: its first cell's centre tells
+        label, seeds = _regions(occupied, dims)
+        if seeds.size:
+            ijk = np.column_stack([seeds % dims[0], (seeds // dims[0]) % dims[1], seeds // (dims[0] * dims[1])])
+            inside = np.abs(winding_numbers(vertices, triangles, lo + (ijk + 0.5) * cell)) > 0.5
+            state[np.concatenate([[False, False], inside])[label + 1]] = INSIDE
+    rings = empty_rings(occupied, dims)
+    spheres = cell_spheres(vertices, triangles, cell_tris)
+    corners = corner_distances(tri, cell_start, cell_tris, spheres, rings, lo, cell, dims,
+                               plane_margin(vertices, cell))
     return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
-                        lo, cell, dims, cell_start, cell_tris, state, empty_rings(occupied, dims),
-                        rounded_down(corner_distances(tri, cell_start, cell_tris, lo, cell, dims)),
-                        cell_planes(tri, cell_tris),
-                        cell_spheres(vertices, triangles, cell_tris))
-
-
-def rounded_down(values: np.ndarray) -> np.ndarray:
-    """float32 copies no larger than the float64 values (lower bounds stay lower bounds, in half the memory)."""
-    single = values.astype(np.float32)
-    return np.where(single > values, np.nextafter(single, np.float32(-np.inf)), single)
+                        lo, cell, dims, cell_start, cell_tris, state, rings, corners, cell_planes(tri, cell_tris),
+                        spheres)
 
 
 def cell_planes(tri, cell_tris) -> np.ndarray:
@@ -237,17 +232,15 @@ def cell_planes(tri, cell_tris) -> np.ndarray:
 def cell_spheres(vertices, sorted_triangles, cell_tris) -> np.ndarray:
     """(E, 4) float32 centroid and radius of each cell entry's triangle, in cell order; the radius is rounded
     up and grown by a millionth, beyond the barycentric tolerance of the crossing test."""
-    corners = vertices[sorted_triangles]
-    centre = corners.mean(axis=1)
-    radius = np.linalg.norm(corners - centre[:, None], axis=2).max(axis=1) * (1.0 + 1e-6)
-    radius32 = np.nextafter(radius.astype(np.float32), np.float32(np.inf))
-    return np.column_stack([centre.astype(np.float32), radius32]).astype(np.float32)[cell_tris]
+    spheres = triangle_spheres(vertices, sorted_triangles)
+    radius32 = np.nextafter((spheres[:, 3] * (1.0 + 1e-6)).astype(np.float32), np.float32(np.inf))
+    return np.column_stack([spheres[:, :3].astype(np.float32), radius32])[cell_tris]
 
 
-def plane_margin(mesh: MeshCollider) -> float:
+def plane_margin(vertices: np.ndarray, cell: float) -> float:
     """A bound, with room to spare, on |float32 distance - exact distance| for points within a cell of the
     mesh: each float32 term is off by 2^-24 of its size, the sizes bounded by the largest coordinate."""
-    reach = float(np.abs(mesh.vertices).max()) + 2.0 * mesh.cell
+    reach = float(np.abs(vertices).max()) + 2.0 * cell
     return 64.0 * 2.0 ** -24 * reach + 1e-12
 
 
@@ -287,7 +280,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         cell_tris=cat([shifted(m.cell_tris, tri_offset[k]) for k, m in enumerate(meshes)], (0,), np.int64),
         cell_planes=cat([m.cell_planes for m in meshes], (0, 4), np.float32),
         cell_spheres=cat([m.cell_spheres for m in meshes], (0, 4), np.float32),
-        margin=np.array([plane_margin(m) for m in meshes], dtype=np.float64),
+        margin=np.array([plane_margin(m.vertices, m.cell) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
         cell_empty=cat([m.cell_empty for m in meshes], (0,), np.int8),
         corner_dist=cat([m.corner_dist for m in meshes], (0,), np.float32),

@@ -120,25 +120,38 @@ def push_out(g, normals, m, x, i, point, normal):
 
 
 @njit(cache=True, parallel=True)
-def corner_distances(tri, cell_start, cell_tris, lo, h, dims):
+def corner_distances(tri, cell_start, cell_tris, cell_spheres, cell_empty, lo, h, dims, margin):
     """The distance from each corner of a mesh's grid to its nearest triangle, capped at one cell: (nx + 1) *
-    (ny + 1) * (nz + 1) values, x fastest. A triangle with a point within a cell's side of a corner (on every
-    axis) is listed by one of the corner's eight cells, so those alone decide; none there: at least a cell away.
-    A degenerate triangle's NaN counts as touching the corner."""
+    (ny + 1) * (nz + 1) float32 values, x fastest, each rounded down (a lower bound still). A triangle with a
+    point within a cell's side of a corner (on every axis) is listed by one of the corner's eight cells, so
+    those alone decide; none there: at least a cell away. The eight cells lie about the one at the corner's
+    own index (clipped to the grid), so where that cell has two empty rings (cell_empty) none of them holds a
+    triangle: most corners are answered so. A triangle whose bounding sphere (MeshArgs.cell_spheres, with the
+    float32 margin) puts it no nearer than the best so far is passed over; a degenerate one (its barycentric
+    inverse 0) never is, since its closest point may be NaN, which counts as touching the corner."""
     nx, ny, nz = dims[0], dims[1], dims[2]
-    out = np.empty((nx + 1) * (ny + 1) * (nz + 1))
+    out = np.empty((nx + 1) * (ny + 1) * (nz + 1), dtype=np.float32)
     for k in prange(nz + 1):
         for j in range(ny + 1):
             for i in range(nx + 1):
-                vx, vy, vz = lo[0] + i * h, lo[1] + j * h, lo[2] + k * h
                 best = h
-                for ck in range(max(k - 1, 0), min(k, nz - 1) + 1):
-                    for cj in range(max(j - 1, 0), min(j, ny - 1) + 1):
-                        for ci in range(max(i - 1, 0), min(i, nx - 1) + 1):
-                            c = ci + nx * (cj + ny * ck)
-                            for e in range(cell_start[c], cell_start[c + 1]):
-                                _, qx, qy, qz = closest_point(tri, cell_tris[e], vx, vy, vz)
-                                d = np.sqrt((vx - qx) ** 2 + (vy - qy) ** 2 + (vz - qz) ** 2)
-                                best = min(best, d) if d >= 0.0 else 0.0
-                out[i + (nx + 1) * (j + (ny + 1) * k)] = best
+                own = int(min(i, nx - 1) + nx * (min(j, ny - 1) + ny * min(k, nz - 1)))
+                if cell_empty[own] < 2:
+                    vx, vy, vz = lo[0] + i * h, lo[1] + j * h, lo[2] + k * h
+                    for ck in range(max(k - 1, 0), min(k, nz - 1) + 1):
+                        for cj in range(max(j - 1, 0), min(j, ny - 1) + 1):
+                            for ci in range(max(i - 1, 0), min(i, nx - 1) + 1):
+                                c = ci + nx * (cj + ny * ck)
+                                for e in range(cell_start[c], cell_start[c + 1]):
+                                    t = cell_tris[e]
+                                    sx, sy, sz = vx - cell_spheres[e, 0], vy - cell_spheres[e, 1], vz - cell_spheres[e, 2]
+                                    if (np.sqrt(sx * sx + sy * sy + sz * sz) - cell_spheres[e, 3] - margin >= best and
+                                            tri[t, 15] != 0.0):
+                                        continue
+                                    _, qx, qy, qz = closest_point(tri, t, vx, vy, vz)
+                                    d = np.sqrt((vx - qx) ** 2 + (vy - qy) ** 2 + (vz - qz) ** 2)
+                                    best = min(best, d) if d >= 0.0 else 0.0
+                single = np.float32(best)
+                out[i + (nx + 1) * (j + (ny + 1) * k)] = (np.nextafter(single, np.float32(-np.inf))
+                                                          if single > best else single)
     return out
