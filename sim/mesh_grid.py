@@ -16,7 +16,9 @@ import numba
 import numpy as np
 from numba import njit
 
-from sim.kernels.mesh_build import edge_lengths, triangle_rows, triangle_spheres, winding_numbers
+from sim.kernels.mesh_build import (edge_lengths, half_edge_twins, morton_codes, plane_rows, reordered_twins,
+                                    triangle_boxes, triangle_rows, triangle_spheres, triple_products,
+                                    winding_numbers)
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
 from sim.kernels.mesh_nearest import corner_distances
 from sim.kernels.mesh_query import EMPTY_MAX
@@ -166,35 +168,33 @@ def empty_rings(occupied, dims):
     return out
 
 
-def spatial_order(vertices, triangles) -> np.ndarray:
-    """Triangles sorted along a Morton (z-order) curve of their centroids, so that the rows the cloth's
+def spatial_order(centroid) -> np.ndarray:
+    """The order of triangles along a Morton (z-order) curve of their centroids, so that the rows the cloth's
     neighbouring masses read (the exact tests, the closest points) lie together in memory. On this shared
     2-core machine its gain was within the noise; it costs a sort at build time."""
-    centroid = np.ascontiguousarray(triangle_spheres(vertices, triangles)[:, :3])
     lo, span = centroid.min(0), np.maximum(np.ptp(centroid, 0), 1e-300)
-    q = np.minimum((centroid - lo) / span * 1024, 1023).astype(np.uint64)
-    code = np.zeros(len(triangles), dtype=np.uint64)
-    for bit in range(10):
-        for axis in range(3):
-            code |= ((q[:, axis] >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + axis)
-    return np.argsort(code, kind="stable")
+    return np.argsort(morton_codes(centroid, lo, span), kind="stable")
 
 
 def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
-    vertices, given, closed = shared_vertices(np.ascontiguousarray(vertices, dtype=np.float64),
-                                              np.ascontiguousarray(triangles, dtype=np.int64))
-    triangles = np.ascontiguousarray(given[spatial_order(vertices, given)])
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    given = np.ascontiguousarray(triangles, dtype=np.int64)
+    twins = half_edge_twins(given, vertices.shape[0])
+    closed = bool((twins >= 0).all())
+    if not closed:
+        vertices, given, closed = shared_vertices(vertices, given)
+        twins = half_edge_twins(given, vertices.shape[0]) if closed else twins
+    spheres = triangle_spheres(vertices, given)  # centroid and radius
+    order = spatial_order(np.ascontiguousarray(spheres[:, :3]))
+    triangles, spheres = np.ascontiguousarray(given[order]), spheres[order]
     tri = triangle_table(vertices, triangles)
     normals = tri[:, 3:6]
-    if closed:  # wound inwards: turn the normals so that they point out (crossings do not care)
-        signed_volume = np.einsum("ij,ij->i", vertices[triangles[:, 0]],
-                                  np.cross(vertices[triangles[:, 1]], vertices[triangles[:, 2]])).sum()
-        if signed_volume < 0:
-            normals *= -1.0
-    vertex_normals, edge_normals = (pseudo_normals(vertices, triangles, normals) if closed else
+    if closed and triple_products(vertices, triangles).sum() < 0:  # wound inwards: turn the normals so that
+        normals *= -1.0  # they point out (crossings do not care)
+    vertex_normals, edge_normals = (pseudo_normals(vertices, triangles, normals, reordered_twins(twins, order))
+                                    if closed else
                                     (np.zeros_like(vertices), np.zeros((triangles.shape[0], 9))))
-    corners = vertices[triangles]
-    tri_lo, tri_hi = corners.min(1), corners.max(1)
+    tri_lo, tri_hi = triangle_boxes(vertices, triangles)
     edges = edge_lengths(vertices, triangles)
     extent = vertices.max(0) - vertices.min(0)
     size = max(float(extent.max()), 1e-9)
@@ -214,25 +214,22 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
             inside = np.abs(winding_numbers(vertices, triangles, lo + (ijk + 0.5) * cell)) > 0.5
             state[np.concatenate([[False, False], inside])[label + 1]] = INSIDE
     rings = empty_rings(occupied, dims)
-    spheres = cell_spheres(vertices, triangles, cell_tris)
-    corners = corner_distances(tri, cell_start, cell_tris, spheres, rings, lo, cell, dims,
+    entry_spheres = cell_spheres(spheres, cell_tris)
+    corners = corner_distances(tri, cell_start, cell_tris, entry_spheres, rings, lo, cell, dims,
                                plane_margin(vertices, cell))
     return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
                         lo, cell, dims, cell_start, cell_tris, state, rings, corners, cell_planes(tri, cell_tris),
-                        spheres)
+                        entry_spheres)
 
 
 def cell_planes(tri, cell_tris) -> np.ndarray:
     """(E, 4) float32 unit normal and offset n . a of each cell entry's triangle, in cell order."""
-    normal = tri[:, 3:6]
-    offset = (normal * tri[:, 0:3]).sum(1)
-    return np.column_stack([normal, offset]).astype(np.float32)[cell_tris]
+    return plane_rows(tri)[cell_tris]
 
 
-def cell_spheres(vertices, sorted_triangles, cell_tris) -> np.ndarray:
-    """(E, 4) float32 centroid and radius of each cell entry's triangle, in cell order; the radius is rounded
-    up and grown by a millionth, beyond the barycentric tolerance of the crossing test."""
-    spheres = triangle_spheres(vertices, sorted_triangles)
+def cell_spheres(spheres, cell_tris) -> np.ndarray:
+    """(E, 4) float32 centroid and radius of each cell entry's triangle (triangle_spheres), in cell order; the
+    radius is rounded up and grown by a millionth, beyond the barycentric tolerance of the crossing test."""
     radius32 = np.nextafter((spheres[:, 3] * (1.0 + 1e-6)).astype(np.float32), np.float32(np.inf))
     return np.column_stack([spheres[:, :3].astype(np.float32), radius32])[cell_tris]
 

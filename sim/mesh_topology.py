@@ -33,10 +33,11 @@ def shared_vertices(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.nda
     return np.ascontiguousarray(vertices[first[order]]), merged, True
 
 
-def pseudo_normals(vertices, triangles, normals):
+def pseudo_normals(vertices, triangles, normals, twins=None):
     """Angle-weighted vertex normals and per-triangle edge normals (the sum of the two faces') of a closed
-    mesh. The angles are numpy's arccos, whose last bits numba's libm call would not give."""
+    mesh, whose half_edge_twins may be given. The angles are numpy's arccos, whose last bits numba's libm call
+    would not give."""
     triangles = np.ascontiguousarray(triangles, dtype=np.int64)
     angles = np.arccos(np.clip(corner_cosines(vertices, triangles), -1.0, 1.0))
-    twins = half_edge_twins(triangles, vertices.shape[0])
+    twins = half_edge_twins(triangles, vertices.shape[0]) if twins is None else twins
     return pseudo_normal_sums(triangles, normals, angles, twins, vertices.shape[0])

@@ -50,6 +50,34 @@ def half_edge_twins(triangles, vertex_count):
 
 
 @njit(cache=True)
+def reordered_twins(twins, order):
+    """half_edge_twins of the triangles given[order], from those of `given`."""
+    rank = np.empty_like(order)
+    for new in range(order.size):
+        rank[order[new]] = new
+    out = np.empty_like(twins)
+    for new in range(order.size):
+        for k in range(3):
+            twin = twins[3 * order[new] + k]
+            out[3 * new + k] = 3 * rank[twin // 3] + twin % 3
+    return out
+
+
+@njit(cache=True)
+def morton_codes(centroid, lo, span):
+    """(T,) uint64 z-order codes of points quantised to 1024 steps per axis of the box lo, lo + span."""
+    out = np.zeros(centroid.shape[0], dtype=np.uint64)
+    for t in range(centroid.shape[0]):
+        code = 0
+        for axis in range(3):
+            q = int(min((centroid[t, axis] - lo[axis]) / span[axis] * 1024, 1023.0))
+            for bit in range(10):
+                code |= ((q >> bit) & 1) << (3 * bit + axis)
+        out[t] = code
+    return out
+
+
+@njit(cache=True)
 def triangle_rows(vertices, triangles, out):
     """MeshArgs.tri's rows into out (T, 16): first vertex a, unit normal (zero for a degenerate triangle),
     e1 = b - a, e2 = c - a, d00, d01, d11 and the barycentric denominator's inverse (0 where it vanishes)."""
@@ -159,4 +187,36 @@ def winding_numbers(vertices, triangles, points):
                    (cx * ax + cy * ay + cz * az) * lb)
             total += np.arctan2(det, den)
         out[p] = total / (2.0 * np.pi)
+    return out
+
+
+@njit(cache=True)
+def triangle_boxes(vertices, triangles):
+    """(T, 3) and (T, 3): each triangle's box, its corners' least and greatest coordinates."""
+    lo, hi = np.empty((triangles.shape[0], 3)), np.empty((triangles.shape[0], 3))
+    for t in range(triangles.shape[0]):
+        for d in range(3):
+            a, b, c = vertices[triangles[t, 0], d], vertices[triangles[t, 1], d], vertices[triangles[t, 2], d]
+            lo[t, d], hi[t, d] = min(a, b, c), max(a, b, c)
+    return lo, hi
+
+
+@njit(cache=True)
+def triple_products(vertices, triangles):
+    """(T,) a . (b x c) of each triangle's corners: their sum is six times a closed mesh's signed volume."""
+    out = np.empty(triangles.shape[0])
+    for t in range(triangles.shape[0]):
+        a, b, c = vertices[triangles[t, 0]], vertices[triangles[t, 1]], vertices[triangles[t, 2]]
+        out[t] = (0.0 + a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+                  + a[2] * (b[0] * c[1] - b[1] * c[0]))
+    return out
+
+
+@njit(cache=True)
+def plane_rows(tri):
+    """(T, 4) float32 each triangle's unit normal and offset n . a (from MeshArgs.tri's rows)."""
+    out = np.empty((tri.shape[0], 4), dtype=np.float32)
+    for t in range(tri.shape[0]):
+        offset = 0.0 + tri[t, 3] * tri[t, 0] + tri[t, 4] * tri[t, 1] + tri[t, 5] * tri[t, 2]
+        out[t, 0], out[t, 1], out[t, 2], out[t, 3] = tri[t, 3], tri[t, 4], tri[t, 5], offset
     return out

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.kernels.mesh_build import half_edge_twins, winding_numbers
-from sim.mesh_grid import build_mesh, cell_spheres, spatial_order, triangle_table
+from sim.mesh_grid import build_mesh, spatial_order, triangle_table
 from sim.mesh_topology import is_closed, pseudo_normals
 from tests.sim.test_mesh_balls import bumpy_rock
 from tests.sim.test_mesh_collisions import winding_numbers as brute_winding_numbers
@@ -51,6 +51,12 @@ def numpy_cell_spheres(vertices, triangles, cell_tris):
     return np.column_stack([centre.astype(np.float32), radius32]).astype(np.float32)[cell_tris]
 
 
+def numpy_cell_planes(tri, cell_tris):
+    normal = tri[:, 3:6]
+    offset = (normal * tri[:, 0:3]).sum(1)
+    return np.column_stack([normal, offset]).astype(np.float32)[cell_tris]
+
+
 def same_bytes(a, b) -> bool:
     return a.shape == b.shape and np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes()
 
@@ -67,7 +73,7 @@ def test_the_tables_are_the_bytes_of_the_numpy_they_replaced():
     for vertices, triangles in (bumpy_rock(subdivisions=3), awkward_triangles()):
         table = triangle_table(vertices, triangles)
         assert same_bytes(table, numpy_triangle_table(vertices, triangles))
-        order = spatial_order(vertices, triangles)
+        order = spatial_order(vertices[triangles].mean(axis=1))
         assert np.array_equal(np.sort(order), np.arange(len(triangles)))
     vertices, triangles = bumpy_rock(subdivisions=3)
     far = int(np.argmax(np.linalg.norm(vertices - vertices[0], axis=1)))
@@ -79,7 +85,7 @@ def test_the_tables_are_the_bytes_of_the_numpy_they_replaced():
             assert same_bytes(got, want)
     mesh = build_mesh(vertices, triangles, 0.3)
     assert same_bytes(mesh.cell_spheres, numpy_cell_spheres(mesh.vertices, mesh.sorted_triangles, mesh.cell_tris))
-    assert same_bytes(cell_spheres(mesh.vertices, mesh.sorted_triangles, mesh.cell_tris), mesh.cell_spheres)
+    assert same_bytes(mesh.cell_planes, numpy_cell_planes(mesh.tri, mesh.cell_tris))
 
 
 def test_half_edge_twins_against_brute_force():
