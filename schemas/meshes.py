@@ -21,7 +21,7 @@ import numpy as np
 
 CHECKOUT = Path(__file__).resolve().parent.parent  # where "scenes/..." of a built-in scene's mesh is
 BUILTIN_MODELS = CHECKOUT / "scenes"
-MAX_TRIANGLES = 2_000_000  # per mesh: the acceleration structure and the log stay within a few hundred MB
+MAX_TRIANGLES = 2_000_000  # per mesh: a 2M-triangle collider and its build peak at about 1.3 GB
 TRIMESH_SUFFIXES = (".obj", ".ply", ".stl")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 SUFFIXES = TRIMESH_SUFFIXES + USD_SUFFIXES
