@@ -51,7 +51,7 @@ def half_edge_twins(triangles, vertex_count):
 
 @njit(cache=True)
 def reordered_twins(twins, order):
-    """half_edge_twins of the triangles given[order], from those of `given`."""
+    """half_edge_twins of the triangles given[order], from those of a closed `given` (every twin found)."""
     rank = np.empty_like(order)
     for new in range(order.size):
         rank[order[new]] = new
