@@ -1,11 +1,11 @@
 """A collider mesh's topology, from its arrays: whether it is closed, the shared vertices a triangle soup
-leaves unsaid, the angle-weighted pseudo-normals that tell a closed mesh's inside (Baerentzen and Aanaes
-2005)."""
+leaves unsaid and the faces a file winds the wrong way, the angle-weighted pseudo-normals that tell a closed
+mesh's inside (Baerentzen and Aanaes 2005)."""
 from __future__ import annotations
 
 import numpy as np
 
-from sim.kernels.mesh_build import corner_cosines, half_edge_twins, pseudo_normal_sums
+from sim.kernels.mesh_build import corner_cosines, half_edge_twins, pseudo_normal_sums, winding_flips
 
 
 def is_closed(triangles: np.ndarray) -> bool:
@@ -14,23 +14,45 @@ def is_closed(triangles: np.ndarray) -> bool:
     return bool((half_edge_twins(triangles, int(triangles.max()) + 1) >= 0).all())
 
 
-def shared_vertices(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """The mesh with its exactly coincident vertices made one, where its own indexing leaves it open and that
-    closes it: a triangle soup (an STL file shares no vertex) or an OBJ split at its texture seams. A mesh
-    closed as given, or open either way, keeps the file's vertices; the merged one keeps their first order.
-    Returns (vertices, triangles, closed)."""
-    if is_closed(triangles):
-        return vertices, triangles, True
+def merged_vertices(vertices: np.ndarray, triangles: np.ndarray):
+    """The mesh with its exactly coincident vertices made one, in the order the file first gives them: (vertices,
+    triangles), or None where no two vertices coincide."""
     unique, first, inverse = np.unique(vertices, axis=0, return_index=True, return_inverse=True)
     if unique.shape[0] == vertices.shape[0]:
-        return vertices, triangles, False
-    order = np.argsort(first, kind="stable")  # the unique positions in the order the file first gives them
+        return None
+    order = np.argsort(first, kind="stable")
     rank = np.empty_like(order)
     rank[order] = np.arange(order.size)
-    merged = np.ascontiguousarray(rank[inverse.reshape(-1)][triangles])
-    if not is_closed(merged):
-        return vertices, triangles, False
-    return np.ascontiguousarray(vertices[first[order]]), merged, True
+    return np.ascontiguousarray(vertices[first[order]]), np.ascontiguousarray(rank[inverse.reshape(-1)][triangles])
+
+
+def wound_alike(triangles: np.ndarray, vertex_count: int):
+    """The triangles with the faces turned that wind against their neighbours (sim.kernels.mesh_build.
+    winding_flips), or None where that is not possible or nothing needs turning."""
+    flips = winding_flips(np.ascontiguousarray(triangles, dtype=np.int64), vertex_count)
+    if not flips.any():
+        return None
+    out = triangles.copy()
+    out[flips] = out[flips][:, [0, 2, 1]]
+    return out
+
+
+def shared_vertices(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The mesh made closed where its file leaves it open only in how it says so: coincident vertices left
+    unshared (a triangle soup: an STL file shares no vertex; an OBJ split at its texture seams), faces wound
+    against their neighbours (as some scans and exports have them), or both. A mesh closed as given, or open
+    either way, keeps the file's vertices and faces; a merged one keeps their first order. Returns (vertices,
+    triangles, closed)."""
+    if is_closed(triangles):
+        return vertices, triangles, True
+    merged = merged_vertices(vertices, triangles)
+    for v, t in ((vertices, triangles),) + ((merged,) if merged is not None else ()):
+        if v is not vertices and is_closed(t):
+            return v, t, True
+        turned = wound_alike(t, v.shape[0])
+        if turned is not None and is_closed(turned):
+            return v, turned, True
+    return vertices, triangles, False
 
 
 def pseudo_normals(vertices, triangles, normals, twins=None):

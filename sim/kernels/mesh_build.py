@@ -220,3 +220,68 @@ def plane_rows(tri):
         offset = 0.0 + tri[t, 3] * tri[t, 0] + tri[t, 4] * tri[t, 1] + tri[t, 5] * tri[t, 2]
         out[t, 0], out[t, 1], out[t, 2], out[t, 3] = tri[t, 3], tri[t, 4], tri[t, 5], offset
     return out
+
+
+@njit(cache=True)
+def winding_flips(triangles, vertex_count):
+    """(T,) bool: the faces to turn so that a watertight mesh runs each edge once each way, or an empty array
+    where it is not watertight (an edge with other than two faces, or a face with a repeated corner) or cannot
+    be wound alike (a one-sided surface). The faces are walked across their edges from each piece's first
+    face; a piece then keeps the winding most of its faces have in the file."""
+    t_count = triangles.shape[0]
+    h_count = 3 * t_count
+    corners = triangles.reshape(-1)
+    none = np.zeros(0, dtype=np.bool_)
+    start = np.zeros(vertex_count + 1, dtype=np.int64)  # half-edges grouped by their lower vertex
+    for h in range(h_count):
+        a, b = corners[h], corners[h + 1 if h % 3 != 2 else h - 2]
+        if a == b:
+            return none
+        start[min(a, b) + 1] += 1
+    for v in range(vertex_count):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    grouped = np.empty(h_count, dtype=np.int64)
+    upper = np.empty(h_count, dtype=np.int64)
+    for h in range(h_count):
+        a, b = corners[h], corners[h + 1 if h % 3 != 2 else h - 2]
+        grouped[fill[min(a, b)]], upper[fill[min(a, b)]] = h, max(a, b)
+        fill[min(a, b)] += 1
+    partner = np.empty(h_count, dtype=np.int64)  # the other face's half-edge along the same edge
+    for v in range(vertex_count):
+        for e in range(start[v], start[v + 1]):
+            found = 0
+            for f in range(start[v], start[v + 1]):
+                if f != e and upper[f] == upper[e]:
+                    found += 1
+                    partner[grouped[e]] = grouped[f]
+            if found != 1:
+                return none
+    flip = np.zeros(t_count, dtype=np.bool_)
+    seen = np.zeros(t_count, dtype=np.bool_)
+    queue = np.empty(t_count, dtype=np.int64)
+    for seed in range(t_count):
+        if seen[seed]:
+            continue
+        seen[seed] = True
+        queue[0], head, tail, turned = seed, 0, 1, 0
+        while head < tail:
+            face = queue[head]
+            head += 1
+            for k in range(3):
+                h = 3 * face + k
+                g = partner[h]
+                other = g // 3
+                # the two half-edges start at the same vertex: the faces run the edge the same way
+                wanted = flip[face] != (corners[g] == corners[h])
+                if not seen[other]:
+                    seen[other], flip[other] = True, wanted
+                    turned += wanted
+                    queue[tail] = other
+                    tail += 1
+                elif flip[other] != wanted:
+                    return none
+        if 2 * turned > tail:  # most of this piece's faces were turned: turn the piece back instead
+            for q in range(tail):
+                flip[queue[q]] = not flip[queue[q]]
+    return flip

@@ -55,3 +55,43 @@ def test_an_open_soup_keeps_the_files_vertices():
     triangles = np.arange(6).reshape(2, 3)
     vertices, same, closed = shared_vertices(quad, triangles)
     assert vertices is quad and same is triangles and not closed  # merged, it would still be open
+
+
+def turned_faces(triangles, share: float, seed: int):
+    """The triangles with about `share` of them wound the other way, and which."""
+    turn = np.random.default_rng(seed).random(len(triangles)) < share
+    out = triangles.copy()
+    out[turn] = out[turn][:, [0, 2, 1]]
+    return out, turn
+
+
+def test_faces_wound_against_their_neighbours_are_turned_back(make_scene):
+    vertices, triangles = bumpy_rock(subdivisions=3)
+    wrong, turn = turned_faces(triangles, 0.1, seed=1)
+    assert turn.any() and not is_closed(wrong)
+    same_vertices, turned, closed = shared_vertices(vertices, wrong)
+    assert closed and same_vertices is vertices and np.array_equal(turned, triangles)  # the majority's winding
+    inverted, _ = turned_faces(triangles[:, [0, 2, 1]], 0.1, seed=2)  # mostly inward: stays mostly inward
+    assert np.array_equal(shared_vertices(vertices, inverted)[1], triangles[:, [0, 2, 1]])
+    soup_vertices = vertices[wrong].reshape(-1, 3)  # and as a soup: merged, then turned
+    merged, merged_turned, closed = shared_vertices(soup_vertices, np.arange(soup_vertices.shape[0]).reshape(-1, 3))
+    assert closed and np.array_equal(merged[merged_turned], vertices[triangles])  # each face as the rock has it
+    scene = dict(make_scene(cloth={"num_width_points": 12, "num_height_points": 12},
+                            simulation={"self_collision": False}), mesh=[{"file": "(arrays)", "friction": 0.3}])
+    right, fixed = (Simulator(build_model(scene, None, [(vertices, faces)]), parallel=False)
+                    for faces in (triangles, wrong))
+    assert fixed.model.meshes[0].closed and np.array_equal(fixed.model.meshes[0].triangles, triangles)
+    for _ in range(40):  # the cloth meets the rock at about frame 33
+        right.advance(right.model.substeps)
+        fixed.advance(fixed.model.substeps)
+    assert right.state.positions.tobytes() == fixed.state.positions.tobytes()
+
+
+def test_a_surface_that_cannot_be_closed_keeps_its_faces():
+    vertices, triangles = bumpy_rock(subdivisions=2)
+    wrong, _ = turned_faces(triangles, 0.1, seed=3)
+    for faces in (wrong[1:],  # a hole: an edge with one face
+                  np.vstack([wrong, wrong[:1, [0, 2, 1]]]),  # an edge with three faces
+                  np.vstack([wrong, [[0, 0, 5]]])):  # a face with a repeated corner
+        same_vertices, same, closed = shared_vertices(vertices, faces)
+        assert not closed and same is faces and same_vertices is vertices
