@@ -9,7 +9,7 @@ import trimesh
 
 from schemas.meshes import read_mesh
 from sim import Simulator, build_model
-from sim.mesh_topology import is_closed, shared_vertices
+from sim.mesh_topology import is_closed, merged_vertices, shared_vertices
 from tests.sim.test_mesh_balls import bumpy_rock
 
 
@@ -95,3 +95,18 @@ def test_a_surface_that_cannot_be_closed_keeps_its_faces():
                   np.vstack([wrong, [[0, 0, 5]]])):  # a face with a repeated corner
         same_vertices, same, closed = shared_vertices(vertices, faces)
         assert not closed and same is faces and same_vertices is vertices
+
+
+def test_merged_vertices_are_numpys_unique_rows_in_file_order():
+    vertices, triangles = bumpy_rock(subdivisions=2)
+    soup = vertices[triangles].reshape(-1, 3).copy()
+    soup[::7, 0], soup[::11, 0], soup[::13, 1] = 0.0, -0.0, -0.0  # -0.0 and 0.0 are one position, as in numpy
+    faces = np.arange(len(soup)).reshape(-1, 3)
+    unique, first, inverse = np.unique(soup, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    merged, merged_faces = merged_vertices(soup, faces)
+    assert merged.tobytes() == soup[first[order]].tobytes()
+    assert np.array_equal(merged_faces, rank[inverse.reshape(-1)][faces])
+    assert merged_vertices(vertices, triangles) is None  # no two vertices coincide
