@@ -7,12 +7,19 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from schemas.scene import load_scene
 from sim import Simulator, build_model
 from sim.corrections import Corrections
 from sim.integrators import INTEGRATORS
+from sim.mesh_grid import build_mesh
 
 CASES = (("selfCollision", "true"), ("selfCollision", "neighbours"), ("sphere", "true"), ("pinned2", "false"))
+# a unit cube, wound outwards: its build compiles the collider's kernels, the parallel corner_distances among them
+CUBE_VERTICES = np.array([[x, y, z] for z in (0.0, 1.0) for y in (0.0, 1.0) for x in (0.0, 1.0)])
+CUBE_FACES = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                       [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
 
 
 def warm_kernels() -> float:
@@ -32,6 +39,10 @@ def warm_kernels() -> float:
         corrections = Corrections(model)  # its own entry points, which tests and the bench call directly
         corrections.self_collide(model.rest_positions.copy())
         corrections.limit_stretch(model.rest_positions.copy())
+    build_mesh(CUBE_VERTICES, CUBE_FACES, 0.3)
+    turned = CUBE_FACES.copy()
+    turned[0] = turned[0, [0, 2, 1]]
+    build_mesh(CUBE_VERTICES[turned].reshape(-1, 3), np.arange(36).reshape(-1, 3), 0.3)  # a soup, merged and turned
     return time.perf_counter() - started
 
 
