@@ -22,7 +22,7 @@ from sim.kernels.mesh_build import (edge_lengths, half_edge_twins, morton_codes,
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
 from sim.kernels.mesh_nearest import corner_distances
 from sim.kernels.mesh_query import EMPTY_MAX
-from sim.mesh_topology import pseudo_normals, shared_vertices
+from sim.mesh_topology import capped_holes, pseudo_normals, shared_vertices
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
 CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
@@ -32,13 +32,15 @@ CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query 
 class MeshCollider:
     """One mesh of the scene in world space, with its grid."""
     vertices: np.ndarray  # (V, 3) float64, the file's (coincident ones made one where that closes it)
-    triangles: np.ndarray  # (T, 3) int64, in the file's order
-    sorted_triangles: np.ndarray  # (T, 3) the same in spatial_order: the rows of tri and of the grid's lists
+    triangles: np.ndarray  # (T, 3) int64, in the file's order (faces wound against the rest turned)
+    cap_vertices: np.ndarray  # (K, 3) the centres of the caps on a scan's small holes (mesh_topology.capped_holes)
+    sorted_triangles: np.ndarray  # (S, 3) the solver's: the file's and the caps' (whose vertices follow the file's),
+    #                              in spatial_order: the rows of tri and of the grid's lists
     friction: float
-    closed: bool  # every edge has two faces, wound alike: it has an inside
-    tri: np.ndarray  # (T, TRI_COLUMNS)
-    vertex_normals: np.ndarray  # (V, 3)
-    edge_normals: np.ndarray  # (T, 9)
+    closed: bool  # every edge has two faces, wound alike (with the caps): it has an inside
+    tri: np.ndarray  # (S, TRI_COLUMNS)
+    vertex_normals: np.ndarray  # (V + K, 3)
+    edge_normals: np.ndarray  # (S, 9)
     lo: np.ndarray  # (3,)
     cell: float
     dims: np.ndarray  # (3,) int64
@@ -51,8 +53,8 @@ class MeshCollider:
     cell_spheres: np.ndarray  # (E, 4) float32 (cell_spheres)
 
     @property
-    def num_triangles(self) -> int:
-        return self.triangles.shape[0]
+    def num_solver_triangles(self) -> int:
+        return self.tri.shape[0]
 
 
 def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -184,6 +186,13 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
     if not closed:
         vertices, given, closed = shared_vertices(vertices, given)
         twins = half_edge_twins(given, vertices.shape[0]) if closed else twins
+    file_vertices, file_triangles, caps = vertices, given, np.zeros((0, 3))
+    capped = None if closed else capped_holes(vertices, given)
+    if capped is not None:  # the solver takes the caps too; the log, the render and the export the file's faces
+        caps, vertices = capped[0], np.ascontiguousarray(np.vstack([vertices, capped[0]]))
+        given = np.ascontiguousarray(np.vstack([given, capped[1]]))
+        twins = half_edge_twins(given, vertices.shape[0])
+        closed = bool((twins >= 0).all())
     spheres = triangle_spheres(vertices, given)  # centroid and radius
     order = spatial_order(np.ascontiguousarray(spheres[:, :3]))
     triangles, spheres = np.ascontiguousarray(given[order]), spheres[order]
@@ -217,9 +226,9 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
     entry_spheres = cell_spheres(spheres, cell_tris)
     corners = corner_distances(tri, cell_start, cell_tris, entry_spheres, rings, lo, cell, dims,
                                plane_margin(vertices, cell))
-    return MeshCollider(vertices, given, triangles, float(friction), closed, tri, vertex_normals, edge_normals,
-                        lo, cell, dims, cell_start, cell_tris, state, rings, corners, cell_planes(tri, cell_tris),
-                        entry_spheres)
+    return MeshCollider(file_vertices, file_triangles, caps, triangles, float(friction), closed, tri, vertex_normals,
+                        edge_normals, lo, cell, dims, cell_start, cell_tris, state, rings, corners,
+                        cell_planes(tri, cell_tris), entry_spheres)
 
 
 def cell_planes(tri, cell_tris) -> np.ndarray:
@@ -246,8 +255,8 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
     read the meshes' tables: a single mesh's own arrays go in as they are, so every simulator of a model shares
     them (concatenating 100k triangles' tables took 45 ms a simulator); each gets scratch of its own."""
     meshes = tuple(meshes)
-    tri_offset = np.cumsum([0] + [m.num_triangles for m in meshes])
-    vertex_offset = np.cumsum([0] + [m.vertices.shape[0] for m in meshes])
+    tri_offset = np.cumsum([0] + [m.num_solver_triangles for m in meshes])
+    vertex_offset = np.cumsum([0] + [m.vertex_normals.shape[0] for m in meshes])
     cell_offset = np.cumsum([0] + [m.cell_state.size for m in meshes])
     entry_offset = np.cumsum([0] + [m.cell_tris.size for m in meshes])
     corner_offset = np.cumsum([0] + [m.corner_dist.size for m in meshes])

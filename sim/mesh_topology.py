@@ -1,6 +1,6 @@
 """A collider mesh's topology, from its arrays: whether it is closed, the shared vertices a triangle soup
-leaves unsaid and the faces a file winds the wrong way, the angle-weighted pseudo-normals that tell a closed
-mesh's inside (Baerentzen and Aanaes 2005)."""
+leaves unsaid, the faces a file winds the wrong way, the caps that close a scan's small holes, and the
+angle-weighted pseudo-normals that tell a closed mesh's inside (Baerentzen and Aanaes 2005)."""
 from __future__ import annotations
 
 import numpy as np
@@ -60,6 +60,54 @@ def shared_vertices(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.nda
         if turned is not None and is_closed(turned):
             return v, turned, True
     return vertices, triangles, False
+
+
+CAP_LARGEST = 0.25  # a hole is capped where its loop's box spans at most this share of the mesh's box diagonal
+
+
+def boundary_loops(triangles: np.ndarray, twins: np.ndarray):
+    """The loops of a surface's boundary edges (half-edges with no twin), each a vertex array in the order its
+    faces run it; None where a vertex starts two boundary edges (the surface is pinched there)."""
+    corners = triangles.reshape(-1)
+    edges = np.flatnonzero(twins == -1)
+    starts = corners[edges].tolist()
+    ends = corners[np.where(edges % 3 != 2, edges + 1, edges - 2)].tolist()
+    following = dict(zip(starts, ends))
+    if len(following) != len(starts):
+        return None
+    loops, seen = [], set()
+    for first in starts:
+        if first in seen:
+            continue
+        loop, vertex = [first], following[first]
+        seen.add(first)
+        while vertex != first:
+            if vertex in seen or vertex not in following:
+                return None
+            loop.append(vertex)
+            seen.add(vertex)
+            vertex = following[vertex]
+        loops.append(np.array(loop, dtype=np.int64))
+    return loops
+
+
+def capped_holes(vertices: np.ndarray, triangles: np.ndarray):
+    """Caps that close a surface wound alike whose holes are all small, as a scan's are (the Stanford bunny's
+    five, at its base, span at most a sixth of its size): a fan of triangles about each hole's centroid, each
+    wound against its hole's edge. Returns (cap vertices (K, 3), cap triangles (C, 3) indexing `vertices`
+    and then the cap vertices), or None: no hole, an edge of three faces, a pinched boundary, or a hole whose
+    box spans more than CAP_LARGEST of the mesh's box diagonal (a cup's rim, a terrain's or a quad's edge)."""
+    twins = half_edge_twins(np.ascontiguousarray(triangles, dtype=np.int64), vertices.shape[0])
+    if (twins == -2).any() or not (twins == -1).any():
+        return None
+    loops = boundary_loops(triangles, twins)
+    largest = CAP_LARGEST * np.linalg.norm(np.ptp(vertices, axis=0))
+    if loops is None or any(np.linalg.norm(np.ptp(vertices[loop], axis=0)) > largest for loop in loops):
+        return None
+    centres = np.array([vertices[loop].mean(axis=0) for loop in loops])
+    caps = [np.column_stack([np.roll(loop, -1), loop, np.full(loop.size, vertices.shape[0] + k)])
+            for k, loop in enumerate(loops)]
+    return centres, np.concatenate(caps)
 
 
 def pseudo_normals(vertices, triangles, normals, twins=None):

@@ -9,7 +9,9 @@ import trimesh
 
 from schemas.meshes import read_mesh
 from sim import Simulator, build_model
-from sim.mesh_topology import is_closed, merged_vertices, shared_vertices
+from sim.mesh_grid import build_mesh
+from sim.mesh_topology import capped_holes, is_closed, merged_vertices, shared_vertices
+from tests.sim.test_mesh_collisions import winding_numbers as brute_winding_numbers
 from tests.sim.test_mesh_balls import bumpy_rock
 
 
@@ -110,3 +112,34 @@ def test_merged_vertices_are_numpys_unique_rows_in_file_order():
     assert merged.tobytes() == soup[first[order]].tobytes()
     assert np.array_equal(merged_faces, rank[inverse.reshape(-1)][faces])
     assert merged_vertices(vertices, triangles) is None  # no two vertices coincide
+
+
+def holed_rock(faces_removed=(0, 300, 900)):
+    """The rock with a few faces taken out, apart from each other: small holes, as a scan has them."""
+    vertices, triangles = bumpy_rock(subdivisions=3)
+    return vertices, np.delete(triangles, list(faces_removed), axis=0)
+
+
+def test_a_scans_small_holes_are_capped_for_the_solver_only():
+    vertices, holed = holed_rock()
+    centres, caps = capped_holes(vertices, holed)
+    assert centres.shape == (3, 3) and caps.shape == (9, 3) and is_closed(np.vstack([holed, caps]))
+    mesh = build_mesh(vertices, holed, 0.3)
+    assert mesh.closed and mesh.cap_vertices.shape == (3, 3) and mesh.num_solver_triangles == len(holed) + 9
+    assert np.array_equal(mesh.vertices, vertices)  # the log, the render and the export get the file's mesh
+    assert np.array_equal(mesh.triangles, holed)
+    whole_vertices, whole = bumpy_rock(subdivisions=3)
+    cup = whole[whole_vertices[whole].mean(axis=1)[:, 1] < 0.35]  # the rock's lower half: one wide opening
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 1.0]]), np.array([[0, 1, 2], [0, 2, 3]])
+    for v, faces in ((whole_vertices, cup), quad):
+        assert capped_holes(v, faces) is None and not build_mesh(v, faces, 0.3).closed
+
+
+def test_masses_that_start_inside_a_holed_scan_are_pushed_out(make_scene):
+    vertices, holed = holed_rock()
+    vertices = vertices + [0.0, 0.7, 0.0]  # about the cloth's height, y = 1
+    scene = dict(make_scene(cloth={"num_width_points": 12, "num_height_points": 12},
+                            simulation={"self_collision": False}), mesh=[{"file": "(arrays)", "friction": 0.0}])
+    frames = [f.positions.copy() for f in Simulator(build_model(scene, None, [(vertices, holed)])).frames(2)]
+    assert (brute_winding_numbers(vertices, holed, frames[0]) > 0.5).any()  # they did start inside
+    assert np.abs(brute_winding_numbers(vertices, holed, frames[1])).max() < 0.5
