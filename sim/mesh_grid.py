@@ -184,10 +184,11 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
     twins = half_edge_twins(given, vertices.shape[0])
     closed = bool((twins >= 0).all())
     if not closed:
-        vertices, given, closed = shared_vertices(vertices, given)
-        twins = half_edge_twins(given, vertices.shape[0]) if closed else twins
+        merged_vertices, merged, closed = shared_vertices(vertices, given)
+        if merged is not given:  # merged or turned: the file's twins no longer apply
+            vertices, given, twins = merged_vertices, merged, half_edge_twins(merged, merged_vertices.shape[0])
     file_vertices, file_triangles, caps = vertices, given, np.zeros((0, 3))
-    capped = None if closed else capped_holes(vertices, given)
+    capped = None if closed else capped_holes(vertices, given, twins)
     if capped is not None:  # the solver takes the caps too; the log, the render and the export the file's faces
         caps, vertices = capped[0], np.ascontiguousarray(np.vstack([vertices, capped[0]]))
         given = np.ascontiguousarray(np.vstack([given, capped[1]]))

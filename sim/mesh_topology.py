@@ -91,13 +91,15 @@ def boundary_loops(triangles: np.ndarray, twins: np.ndarray):
     return loops
 
 
-def capped_holes(vertices: np.ndarray, triangles: np.ndarray):
+def capped_holes(vertices: np.ndarray, triangles: np.ndarray, twins: np.ndarray | None = None):
     """Caps that close a surface wound alike whose holes are all small, as a scan's are (the Stanford bunny's
     five, at its base, span at most a sixth of its size): a fan of triangles about each hole's centroid, each
     wound against its hole's edge. Returns (cap vertices (K, 3), cap triangles (C, 3) indexing `vertices`
     and then the cap vertices), or None: no hole, an edge of three faces, a pinched boundary, or a hole whose
-    box spans more than CAP_LARGEST of the mesh's box diagonal (a cup's rim, a terrain's or a quad's edge)."""
-    twins = half_edge_twins(np.ascontiguousarray(triangles, dtype=np.int64), vertices.shape[0])
+    box spans more than CAP_LARGEST of the mesh's box diagonal (a cup's rim, a terrain's or a quad's edge).
+    `twins`: the triangles' half_edge_twins, where the caller has them."""
+    if twins is None:
+        twins = half_edge_twins(np.ascontiguousarray(triangles, dtype=np.int64), vertices.shape[0])
     if (twins == -2).any() or not (twins == -1).any():
         return None
     loops = boundary_loops(triangles, twins)

@@ -11,28 +11,37 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def half_edge_twins(triangles, vertex_count):
-    """For each half-edge h = 3 t + k (triangle t's edge from corner k to corner k + 1): the half-edge running
-    the other way (itself for an edge from a vertex to itself), -1 where there is none, -2 where another
-    half-edge runs the same way. Half-edges are grouped by their first vertex with a counting sort, so each
-    look-up reads only a vertex's few edges."""
-    h_count = 3 * triangles.shape[0]
-    corners = triangles.reshape(-1)  # corners[3 t + k] = triangles[t, k]
+@njit(cache=True, inline="always")
+def grouped_half_edges(corners, vertex_count, undirected):
+    """Half-edge h = 3 t + k (triangle t's edge from corner k to corner k + 1) grouped with a counting sort
+    by its first vertex, or by its lower one where `undirected`: (start (V + 1,), grouped (3T,), other (3T,)),
+    group v holding grouped[start[v]:start[v + 1]], each with the edge's other vertex. A look-up then reads
+    only a vertex's few edges."""
+    h_count = corners.size
     start = np.zeros(vertex_count + 1, dtype=np.int64)
     for h in range(h_count):
-        start[corners[h] + 1] += 1
+        a, b = corners[h], corners[h + 1 if h % 3 != 2 else h - 2]
+        start[(min(a, b) if undirected else a) + 1] += 1
     for v in range(vertex_count):
         start[v + 1] += start[v]
     fill = start[:-1].copy()
     grouped = np.empty(h_count, dtype=np.int64)
-    head = np.empty(h_count, dtype=np.int64)  # the grouped half-edges' second vertices
+    other = np.empty(h_count, dtype=np.int64)
     for h in range(h_count):
-        a = corners[h]
-        grouped[fill[a]] = h
-        head[fill[a]] = corners[h + 1 if h % 3 != 2 else h - 2]
-        fill[a] += 1
-    twin = np.full(h_count, -1, dtype=np.int64)
+        a, b = corners[h], corners[h + 1 if h % 3 != 2 else h - 2]
+        key = min(a, b) if undirected else a
+        grouped[fill[key]], other[fill[key]] = h, (max(a, b) if undirected else b)
+        fill[key] += 1
+    return start, grouped, other
+
+
+@njit(cache=True)
+def half_edge_twins(triangles, vertex_count):
+    """For each half-edge h = 3 t + k (triangle t's edge from corner k to corner k + 1): the half-edge running
+    the other way (itself for an edge from a vertex to itself), -1 where there is none, -2 where another
+    half-edge runs the same way."""
+    start, grouped, head = grouped_half_edges(triangles.reshape(-1), vertex_count, False)
+    twin = np.full(grouped.size, -1, dtype=np.int64)
     for a in range(vertex_count):
         for e in range(start[a], start[a + 1]):
             h, b = grouped[e], head[e]
@@ -143,14 +152,14 @@ def triangle_spheres(vertices, triangles):
     out = np.empty((triangles.shape[0], 4))
     for t in range(triangles.shape[0]):
         a, b, c = triangles[t, 0], triangles[t, 1], triangles[t, 2]
-        centre = np.empty(3)
-        for d in range(3):
-            centre[d] = (vertices[a, d] + vertices[b, d] + vertices[c, d]) / 3.0
+        cx = (vertices[a, 0] + vertices[b, 0] + vertices[c, 0]) / 3.0
+        cy = (vertices[a, 1] + vertices[b, 1] + vertices[c, 1]) / 3.0
+        cz = (vertices[a, 2] + vertices[b, 2] + vertices[c, 2]) / 3.0
         far = 0.0
         for v in (a, b, c):
-            dx, dy, dz = vertices[v, 0] - centre[0], vertices[v, 1] - centre[1], vertices[v, 2] - centre[2]
+            dx, dy, dz = vertices[v, 0] - cx, vertices[v, 1] - cy, vertices[v, 2] - cz
             far = max(far, np.sqrt(dx * dx + dy * dy + dz * dz))
-        out[t, 0], out[t, 1], out[t, 2], out[t, 3] = centre[0], centre[1], centre[2], far
+        out[t, 0], out[t, 1], out[t, 2], out[t, 3] = cx, cy, cz, far
     return out
 
 
@@ -229,25 +238,13 @@ def winding_flips(triangles, vertex_count):
     be wound alike (a one-sided surface). The faces are walked across their edges from each piece's first
     face; a piece then keeps the winding most of its faces have in the file."""
     t_count = triangles.shape[0]
-    h_count = 3 * t_count
     corners = triangles.reshape(-1)
     none = np.zeros(0, dtype=np.bool_)
-    start = np.zeros(vertex_count + 1, dtype=np.int64)  # half-edges grouped by their lower vertex
-    for h in range(h_count):
-        a, b = corners[h], corners[h + 1 if h % 3 != 2 else h - 2]
-        if a == b:
+    for h in range(corners.size):
+        if corners[h] == corners[h + 1 if h % 3 != 2 else h - 2]:
             return none
-        start[min(a, b) + 1] += 1
-    for v in range(vertex_count):
-        start[v + 1] += start[v]
-    fill = start[:-1].copy()
-    grouped = np.empty(h_count, dtype=np.int64)
-    upper = np.empty(h_count, dtype=np.int64)
-    for h in range(h_count):
-        a, b = corners[h], corners[h + 1 if h % 3 != 2 else h - 2]
-        grouped[fill[min(a, b)]], upper[fill[min(a, b)]] = h, max(a, b)
-        fill[min(a, b)] += 1
-    partner = np.empty(h_count, dtype=np.int64)  # the other face's half-edge along the same edge
+    start, grouped, upper = grouped_half_edges(corners, vertex_count, True)
+    partner = np.empty(corners.size, dtype=np.int64)  # the other face's half-edge along the same edge
     for v in range(vertex_count):
         for e in range(start[v], start[v + 1]):
             found = 0
