@@ -22,6 +22,7 @@ import numpy as np
 CHECKOUT = Path(__file__).resolve().parent.parent  # where "scenes/..." of a built-in scene's mesh is
 BUILTIN_MODELS = CHECKOUT / "scenes"
 MAX_TRIANGLES = 2_000_000  # per mesh: a 2M-triangle collider and its build peak at about 1.3 GB
+MAX_COORDINATE = 1e6  # metres from the origin, in world space: the log keeps float32 vertices, 6 cm apart there
 TRIMESH_SUFFIXES = (".obj", ".ply", ".stl")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
 SUFFIXES = TRIMESH_SUFFIXES + USD_SUFFIXES
@@ -112,7 +113,10 @@ def _read_usd(path: Path):
         from pxr import Usd, UsdGeom
     except ImportError:
         raise MeshFileError("reading USD needs the usd extra: pip install 'clothsim[usd]'") from None
-    stage = Usd.Stage.Open(str(path))
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as exc:  # pxr.Tf.ErrorException, its text a list of "Error in ... : 'why'" lines
+        raise MeshFileError(f"cannot read as USD: {_usd_reason(str(exc))}") from None
     if stage is None:
         raise MeshFileError("cannot read as USD")
     cache = UsdGeom.XformCache()
@@ -138,6 +142,15 @@ def _read_usd(path: Path):
     if not vertices:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)
     return np.vstack(vertices), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+
+
+def _usd_reason(text: str) -> str:
+    """The first reason in a pxr error's text, without the C++ function and source line before it."""
+    for line in text.splitlines():
+        line = line.strip()
+        if line:
+            return line.rsplit(" : ", 1)[-1].strip("'") if " : " in line else line
+    return "malformed"
 
 
 def check_arrays(vertices: np.ndarray, triangles: np.ndarray, limit: int = MAX_TRIANGLES) -> None:
@@ -175,8 +188,14 @@ def read_mesh(path: Path, limit: int = MAX_TRIANGLES) -> tuple[np.ndarray, np.nd
 def _placed(path: str, size: int, mtime_ns: int, scale, rotation, origin):
     vertices, triangles = read_mesh(Path(path))
     placed = place(vertices, scale, rotation, origin)
-    if not np.isfinite(placed).all():
-        raise MeshFileError("placed by its scale, rotation and origin, a vertex is not finite")
+    far = np.abs(placed).max(axis=1)
+    if not (far <= MAX_COORDINATE).all():  # (NaN and infinity included)
+        bad = int(np.flatnonzero(~(far <= MAX_COORDINATE))[0])
+        raise MeshFileError(f"placed by its scale, rotation and origin, vertex {bad} is at {placed[bad].tolist()}, "
+                            f"beyond {MAX_COORDINATE:g} m of the origin")
+    a, b, c = (placed[triangles[:, k]] for k in range(3))
+    if not np.cross(b - a, c - a).any():  # the cloth would fall through it as if it were not there
+        raise MeshFileError(f"has no triangle of non-zero area ({triangles.shape[0]}, each a line or a point)")
     placed.setflags(write=False)
     triangles.setflags(write=False)
     return placed, triangles

@@ -121,8 +121,16 @@ def test_colliders_keep_their_own_material_whatever_the_cloths_shader(mesh_log, 
     (lambda d: (d / "garbage.ply").write_bytes(b"ply\nformat nonsense\n\x00\x01") and "garbage.ply",
      "mesh[0].file: garbage.ply: "),
     (lambda d: (d / "mesh.txt").write_text("x") and "mesh.txt", "unknown mesh format '.txt'"),
+    (lambda d: (d / "far.obj").write_text("v 0 0 0\nv 1e300 0 0\nv 0 1e300 0\nf 1 2 3\n") and "far.obj",
+     "far.obj: placed by its scale, rotation and origin, vertex 1 is at [1e+300, 0.0, 0.0], beyond 1e+06 m"),
+    (lambda d: (d / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\nf 1 1 2\n") and "flat.obj",
+     "flat.obj: has no triangle of non-zero area (2, each a line or a point)"),
+    (lambda d: (d / "broken.usda").write_text("#usda 1.0\n( not valid\n") and "broken.usda",
+     "broken.usda: cannot read as USD: "),
 ])
 def test_a_bad_mesh_is_one_line_naming_scene_key_and_file(tmp_path, run_cli, make, message):
+    if message.startswith("broken.usda"):
+        pytest.importorskip("pxr", reason="usd-core, the usd extra")
     name = make(tmp_path)
     scene = write_scene(tmp_path, [{"file": name, "friction": 0.3}])
     out = tmp_path / "out.mcap"
