@@ -193,12 +193,21 @@ def _placed(path: str, size: int, mtime_ns: int, scale, rotation, origin):
         bad = int(np.flatnonzero(~(far <= MAX_COORDINATE))[0])
         raise MeshFileError(f"placed by its scale, rotation and origin, vertex {bad} is at {placed[bad].tolist()}, "
                             f"beyond {MAX_COORDINATE:g} m of the origin")
-    a, b, c = (placed[triangles[:, k]] for k in range(3))
-    if not np.cross(b - a, c - a).any():  # the cloth would fall through it as if it were not there
+    if not _has_area(placed, triangles):  # the cloth would fall through it as if it were not there
         raise MeshFileError(f"has no triangle of non-zero area ({triangles.shape[0]}, each a line or a point)")
     placed.setflags(write=False)
     triangles.setflags(write=False)
     return placed, triangles
+
+
+def _has_area(vertices: np.ndarray, triangles: np.ndarray, first: int = 1024) -> bool:
+    """Whether some triangle has a non-zero area: the first few answer for nearly every mesh (all of a 269k
+    scan's took 30-40 ms)."""
+    for part in (triangles[:first], triangles[first:]):
+        a, b, c = (vertices[part[:, k]] for k in range(3))
+        if np.cross(b - a, c - a).any():
+            return True
+    return False
 
 
 def _frozen(value):
