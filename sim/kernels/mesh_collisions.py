@@ -183,16 +183,19 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
             listed, marked = 0, False  # the ball's list and mark (ball_list), where it holds every point of the paths
             if not first and radius > 0.0:
-                r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2, (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2,
-                         (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
+                r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2, (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2)
+                if moved:  # (rarely: a is s otherwise, and a third distance a mass cost 5-9 % of the pass)
+                    r2 = max(r2, (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
                 if r2 < radius * radius:
                     listed, marked = ball_list(near_count[m, i])
                     held = listed == 0  # a clear ball: no crossing
                     if not held and inner[m, i, 3] > 0.0:  # or an inner ball: no listed plane comes near
                         jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
-                        held = max((xx - jx) ** 2 + (xy - jy) ** 2 + (xz - jz) ** 2,
-                                   (sx - jx) ** 2 + (sy - jy) ** 2 + (sz - jz) ** 2,
-                                   (ax - jx) ** 2 + (ay - jy) ** 2 + (az - jz) ** 2) < jr * jr
+                        j2 = max((xx - jx) ** 2 + (xy - jy) ** 2 + (xz - jz) ** 2,
+                                 (sx - jx) ** 2 + (sy - jy) ** 2 + (sz - jz) ** 2)
+                        if moved:
+                            j2 = max(j2, (ax - jx) ** 2 + (ay - jy) ** 2 + (az - jz) ** 2)
+                        held = j2 < jr * jr
                     if held:  # (only an unmarked clear ball may reach an INSIDE cell)
                         if (listed == 0 and not marked and closed[m] and
                                 _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE):
