@@ -56,6 +56,25 @@ class MeshCollider:
     def num_solver_triangles(self) -> int:
         return self.tri.shape[0]
 
+    def inside(self, points: np.ndarray, budget: int = 20_000_000) -> np.ndarray:
+        """(N,) bool: which points lie inside the mesh (none for an open one). A point in a cell wholly inside is
+        (the kernels' _cell_state); one in a cell the surface passes through takes a winding number, where those
+        points times the triangles stay within `budget` (else it counts as outside: about 0.5 s of work)."""
+        points = np.asarray(points, dtype=np.float64)
+        if not self.closed:
+            return np.zeros(points.shape[0], dtype=bool)
+        f = (points - self.lo) / self.cell
+        on_grid = ((f >= 0.0) & (f < self.dims)).all(axis=1)
+        i, j, k = np.where(on_grid[:, None], f, 0.0).astype(np.int64).T
+        state = np.where(on_grid, self.cell_state[i + self.dims[0] * (j + self.dims[1] * k)], OUTSIDE)
+        inside = state == INSIDE
+        near = np.flatnonzero(state == OCCUPIED)
+        if near.size and near.size * self.sorted_triangles.shape[0] <= budget:
+            solver_vertices = np.ascontiguousarray(np.vstack([self.vertices, self.cap_vertices]))
+            inside[near] = np.abs(winding_numbers(solver_vertices, self.sorted_triangles,
+                                                  np.ascontiguousarray(points[near]))) > 0.5
+        return inside
+
 
 def triangle_table(vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """(T, TRI_COLUMNS) each triangle's row of MeshArgs.tri (sim.kernels.mesh_build.triangle_rows)."""

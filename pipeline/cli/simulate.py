@@ -167,6 +167,9 @@ def run(args) -> int:
     rtf = simulated / solving if solving > 0 else float("inf")
     if result.reason:
         print(f"clothsim simulate: {result.status}: {result.reason}", file=sys.stderr)
+    elif result.started_inside:
+        print(f"clothsim simulate: note: {result.started_inside}, a closed mesh that pushed them out to its surface",
+              file=sys.stderr)
     picked = f", {result.model.substeps} substeps chosen by auto" if choice is not None else ""
     # Writing inline, the log's share is measured exactly; on the writer thread only the hand-over is.
     log_share = f", {100 * result.log_s / solving:.1f} % of it writing the log" if solving > 0 else ""

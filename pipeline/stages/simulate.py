@@ -38,6 +38,7 @@ class RunResult:
     log_s: float = 0.0  # spent in the writer's write_frame calls (inline: encoding, compressing, writing)
     setup_s: float = 0.0  # building the model, its mesh grids and the simulator, and writing the log's header:
     # before frame 0, like warm_up_s and apart from it (a scene's mesh files were read with the scene)
+    started_inside: str = ""  # which closed meshes held masses at frame 0 (started_inside), "" for none
 
 
 def versions() -> dict:
@@ -77,6 +78,18 @@ def solver_settings(model, integrator: str, choice: SubstepChoice | None = None)
     return solver
 
 
+def started_inside(scene: dict, model) -> str:
+    """Which still, closed meshes hold some of the cloth's masses at frame 0 (MeshCollider.inside: "400 of 400
+    masses started inside mesh[0] (box.obj)"), or "". Such a mesh pushes them out to its surface:
+    a whole cloth in a closed box is thrown at its walls and the run diverges."""
+    parts = []
+    for i, (collider, path) in enumerate(zip(model.meshes, model.mesh_paths)):
+        count = 0 if path >= 0 else int(collider.inside(model.rest_positions).sum())
+        if count:
+            parts.append(f"{count} of {model.num_masses} masses started inside mesh[{i}] ({scene['mesh'][i]['file']})")
+    return "; ".join(parts)
+
+
 def _never() -> bool:
     return False
 
@@ -99,6 +112,7 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
         substeps = choice.substeps
     model = build_model(scene, substeps, meshes)
     simulator = Simulator(model, integrator, **(solver_options or {}))
+    inside = started_inside(scene, model)
     warm_up_s = simulator.warm_up()
     if writer is not None:
         writer.write_header(scene, solver_settings(model, integrator, choice), source, versions(),
@@ -122,8 +136,11 @@ def run_to_log(scene: dict, source: str, frames: int, writer=None, *, integrator
                 break
     except SimulationDiverged as exc:
         status, diverged = DIVERGED, exc
-        reason = (f"{exc}; the log keeps frames 0..{exc.frame - 1}. Use more substeps "
-                  f"(--set simulation.simulation_steps=N, now {model.substeps}) or a stable integrator")
+        reason = (f"{exc}; the log keeps frames 0..{exc.frame - 1}. " +
+                  (f"{inside}, a closed mesh that pushes them out to its surface: start the cloth outside it (a "
+                   f"mesh with a face removed is open, and a cloth may lie inside it)" if inside else
+                   f"Use more substeps (--set simulation.simulation_steps=N, now {model.substeps}) or a stable "
+                   f"integrator"))
     if writer is not None:
         writer.close(status, reason, warm_up_s)
-    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s, setup_s)
+    return RunResult(status, reason, written, model, simulator, diverged, warm_up_s, log_s, setup_s, inside)

@@ -258,3 +258,41 @@ def test_the_run_names_the_grids_build_apart_from_its_solving_time(tmp_path, run
     assert result.returncode == 0, result.stderr
     assert re.search(r"x real time, .*after \d+\.\d\d s building the model and its mesh grids and \d+\.\d\d s "
                      r"loading the kernels\)", result.stdout), result.stdout
+
+
+def test_a_cloth_started_inside_a_closed_box_is_named_when_the_run_diverges(tmp_path, run_cli):
+    # the whole cloth inside a closed 3 m box: the box pushes every mass out to a wall and the run flies apart;
+    # the message says why instead of asking for more substeps
+    trimesh.creation.box(extents=[3, 3, 3]).export(tmp_path / "box.obj")
+    scene = write_scene(tmp_path, [{"file": "box.obj", "origin": [0.5, 0.5, 0.5], "friction": 0.3}])
+    result = run_cli("simulate", str(scene), "--duration", "1", "--out", str(tmp_path / "box.mcap"), "--quiet",
+                     *[a for s in SMALL for a in ("--set", s)])
+    assert result.returncode != 0
+    assert "144 of 144 masses started inside mesh[0] (box.obj), a closed mesh" in result.stderr
+    assert "Use more substeps" not in result.stderr
+
+
+def test_started_inside_counts_masses_in_inside_cells_and_by_winding_number_near_the_surface(tmp_path):
+    from pipeline.stages.simulate import started_inside
+    from schemas.scene import load_scene
+    from schemas.meshes import scene_meshes
+    from sim import build_model, prepare_meshes
+    trimesh.creation.icosphere(subdivisions=4, radius=0.3).export(tmp_path / "ball.obj")
+    scene = write_scene(tmp_path, [{"file": "ball.obj", "origin": [0.5, 1.0, 0.5], "friction": 0.3}])
+    loaded, _ = load_scene(str(scene), SMALL)
+    model = build_model(loaded, None, prepare_meshes(loaded, scene_meshes(loaded)))
+    # the flat 12 x 12 cloth at y = 1 cuts the ball through its centre: the masses within 0.3 m of it are inside
+    expected = int((np.linalg.norm(model.rest_positions - [0.5, 1.0, 0.5], axis=1) < 0.3).sum())
+    assert 0 < expected < model.num_masses
+    assert started_inside(loaded, model) == f"{expected} of {model.num_masses} masses started inside mesh[0] (ball.obj)"
+    collider = model.meshes[0]
+    points = np.random.default_rng(5).uniform(0.15, 0.85, (400, 3)) + [0.0, 0.5, 0.0]
+    inside = collider.inside(points)
+    distance = np.linalg.norm(points - [0.5, 1.0, 0.5], axis=1)
+    clear = np.abs(distance - 0.3) > 0.01  # the icosphere's faces lie up to 3 mm inside the sphere
+    assert inside[clear].tolist() == (distance < 0.3)[clear].tolist()
+    cells_only = collider.inside(points, budget=0)  # no winding numbers: only the cells wholly inside answer
+    assert not (cells_only & ~inside).any() and (inside & ~cells_only).any()
+    loaded["mesh"][0]["origin"] = [0.5, 2.0, 0.5]  # above the cloth: nothing inside
+    model = build_model(loaded, None, prepare_meshes(loaded, scene_meshes(loaded)))
+    assert started_inside(loaded, model) == ""
