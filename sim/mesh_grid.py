@@ -22,6 +22,7 @@ from sim.kernels.mesh_build import (edge_lengths, half_edge_twins, morton_codes,
 from sim.kernels.mesh_collisions import INSIDE, NEAR, OCCUPIED, OUTSIDE, TRI_COLUMNS, MeshArgs
 from sim.kernels.mesh_nearest import corner_distances
 from sim.kernels.mesh_query import EMPTY_MAX
+from sim.kernels.mesh_standoff import standoff_bound
 from sim.mesh_topology import capped_holes, pseudo_normals, shared_vertices
 
 MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
@@ -307,6 +308,7 @@ def mesh_args(meshes, num_masses: int) -> MeshArgs:
         cell_planes=cat([m.cell_planes for m in meshes], (0, 4), np.float32),
         cell_spheres=cat([m.cell_spheres for m in meshes], (0, 4), np.float32),
         margin=np.array([plane_margin(m.vertices, m.cell) for m in meshes], dtype=np.float64),
+        standoff=np.array([standoff_bound(m.lo, m.cell, m.dims) for m in meshes], dtype=np.float64),
         cell_state=cat([m.cell_state for m in meshes], (0,), np.int8),
         cell_empty=cat([m.cell_empty for m in meshes], (0,), np.int8),
         corner_dist=cat([m.corner_dist for m in meshes], (0,), np.float32),

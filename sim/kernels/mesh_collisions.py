@@ -37,6 +37,7 @@ import numpy as np
 from numba import njit, prange
 
 from sim.kernels.mesh_nearest import push_out
+from sim.kernels.mesh_standoff import keep_off, keep_off_listed
 from sim.kernels.mesh_query import (NEAR, TIE, TRI_COLUMNS, cell_span, distance_bound, first_crossing, gather_near,
                                     grid_arrays, listed_crossing)
 from sim.kernels.surface import SURFACE_OFFSET
@@ -66,6 +67,7 @@ class MeshArgs(NamedTuple):
     cell_planes: np.ndarray  # (E, 4) float32 the entries' planes (unit normal, offset n . a), in cell order
     cell_spheres: np.ndarray  # (E, 4) float32 the entries' bounding spheres (centre, radius rounded up)
     margin: np.ndarray  # (M,) how far a float32 plane distance can be from the exact one, and more
+    standoff: np.ndarray  # (M,) no triangle's float32 standoff in the grid is larger (sim.kernels.mesh_standoff)
     cell_state: np.ndarray  # (C,) int8 OUTSIDE / INSIDE / OCCUPIED
     cell_empty: np.ndarray  # (C,) int8 chessboard distance in cells to the nearest occupied cell (0: occupied)
     corner_dist: np.ndarray  # (K,) float32 each grid corner's distance to its mesh, up to a cell (a lower bound)
@@ -159,8 +161,8 @@ def crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz):
 @njit(cache=True, fastmath=False, _nrt=False)
 def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, near_count, near, inner, bounds,
                closed, friction, cell_state, tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims,
-               cell_offset, margin, cell_empty, corner_dist, corner_offset, vertex_normals, tri_vertices, edge_normals,
-               point, normal, dist):
+               cell_offset, margin, standoff, cell_empty, corner_dist, corner_offset, vertex_normals, tri_vertices,
+               edge_normals, point, normal, dist):
     """Every mesh on the free masses i0..i1-1 (see the module's docstring); contacts[i] = 1 where a mesh moved
     mass i. A mass reads and writes only its own rows: any split of the masses gives the same bytes. MeshArgs
     comes as its arrays, which a share on numba's threads can take; point and normal (3,) and dist (NEAR,) are
@@ -189,6 +191,8 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 if r2 < radius * radius:
                     listed, marked = ball_list(near_count[m, i])
                     held = listed == 0  # a clear ball: no crossing
+                    inset = radius - standoff[m]  # x is farther than any standoff from the mesh inside this
+                    off = held and inset > 0.0 and r2 < inset * inset
                     if not held and inner[m, i, 3] > 0.0:  # or an inner ball: no listed plane comes near
                         jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
                         j2 = max((xx - jx) ** 2 + (xy - jy) ** 2 + (xz - jz) ** 2,
@@ -196,11 +200,15 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                         if moved:
                             j2 = max(j2, (ax - jx) ** 2 + (ay - jy) ** 2 + (az - jz) ** 2)
                         held = j2 < jr * jr
+                        inset = jr - standoff[m]
+                        off = held and inset > 0.0 and j2 < inset * inset
                     if held:  # (only an unmarked clear ball may reach an INSIDE cell)
                         if (listed == 0 and not marked and closed[m] and
                                 _cell_state(cell_state, g, m, xx, xy, xz) == INSIDE):
                             if push_out(g, normals, m, x, i, point, normal):
                                 contacts[i] = 1
+                        elif not off:  # near the ball's edge, maybe nearer the mesh than float32 can tell
+                            x[i, 0], x[i, 1], x[i, 2], _ = keep_off(g, m, standoff[m], sx, sy, sz, xx, xy, xz)
                         continue
             if listed == 0:
                 clear[m, i, 3] = -1.0
@@ -213,17 +221,23 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 if t >= 0:
                     sx, sy, sz = ax, ay, az  # the stretch limit pulled it through: it came from where the pass left it
             keep = 1.0 - friction[m]
+            near_surface = in_list = False  # x may be nearer the mesh than its standoff (keep_off); the list
+            #                                 holds every triangle that near
             for crossing in range(MAX_CROSSINGS + 1):  # one call site of the (inlined) query: a shorter compile
                 t, _, room, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
                 read_grid |= grid
                 if t < 0:
+                    near_surface = room < standoff[m]  # (from the list, the listing ball's edge too: below)
                     if grid and crossing == 0 and room > 0.0:
                         clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3] = xx, xy, xz, room
                         unmarked = closed[m] and reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])
                         near_count[m, i] = 0 if unmarked else -1
                         settled = not unmarked
                     elif not grid:  # the list answered: the ball about x that no listed plane reaches, in its ball
-                        room = min(room, radius - np.sqrt((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2)) - margin[m]
+                        edge = radius - np.sqrt((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2)
+                        near_surface = min(room, edge) < standoff[m]
+                        in_list = edge >= standoff[m]  # every triangle within a standoff of x is listed
+                        room = min(room, edge) - margin[m]
                         if not (closed[m] and not marked and
                                 reaches_inside(cell_state, g, m, xx, xy, xz, room + margin[m])):
                             inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3] = xx, xy, xz, room
@@ -231,6 +245,7 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                     break
                 if crossing == MAX_CROSSINGS:
                     xx, xy, xz = sx, sy, sz  # a fold it cannot be placed in: it stays on its side
+                    near_surface = True
                     break
                 px, py, pz, nx, ny, nz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
                 d_now = (xx - px) * nx + (xy - py) * ny + (xz - pz) * nz
@@ -241,6 +256,12 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
                 xz = sz + keep * (xz - d_now * nz + side * SURFACE_OFFSET * nz - sz)
                 contacts[i] = 1
                 crossed = True
+            if near_surface:
+                if in_list:
+                    xx, xy, xz, nudged = keep_off_listed(tri, near, listed, m, i, sx, sy, sz, xx, xy, xz)
+                else:
+                    xx, xy, xz, nudged = keep_off(g, m, standoff[m], sx, sy, sz, xx, xy, xz)
+                settled = settled and not nudged
             x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
             if crossed and read_grid:  # resting on the mesh: list the triangles about it for the next passes
                 listed, room = gather_near(g, m, xx, xy, xz, near[m, i], dist)
@@ -274,7 +295,7 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
     (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty,
      corner_dist, corner_offset) = grid_arrays(args)
     vertex_normals, tri_vertices, edge_normals = args.vertex_normals, args.tri_vertices, args.edge_normals
-    scratch = args.scratch
+    scratch, standoff = args.scratch, args.standoff
     for part in prange(shares):
         point, normal, dist = scratch[part, 0:3], scratch[part, 3:6], scratch[part, 6:]
         for b in range(part, blocks, shares):
@@ -283,7 +304,7 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
                        near_count=near_count, near=near, inner=inner, bounds=bounds, closed=closed, friction=friction,
                        cell_state=cell_state, tri=tri, cell_planes=cell_planes, cell_spheres=cell_spheres,
                        cell_start=cell_start, cell_tris=cell_tris, lo=lo, cell=cell, dims=dims,
-                       cell_offset=cell_offset, margin=margin, cell_empty=cell_empty, corner_dist=corner_dist,
+                       cell_offset=cell_offset, margin=margin, standoff=standoff, cell_empty=cell_empty, corner_dist=corner_dist,
                        corner_offset=corner_offset, vertex_normals=vertex_normals,
                        tri_vertices=tri_vertices, edge_normals=edge_normals, point=point, normal=normal, dist=dist)
     args.first[0] = False

@@ -13,16 +13,19 @@ move is a correction, not a slide along the surface); the corrected move is test
 position. Planes and spheres keep the reference's rule: a `plane` scene and a floor of two triangles give the
 same trajectory wherever the limit does not pull a mass through the floor.
 """
+import numpy as np
 from numba import njit
 
 from sim.kernels.mesh_collisions import MAX_CROSSINGS, ball_list, crossing_of, in_ball, overlaps
 from sim.kernels.mesh_query import grid_arrays
+from sim.kernels.mesh_standoff import keep_off
 from sim.kernels.surface import SURFACE_OFFSET
 
 
 @njit(cache=True, fastmath=False, _nrt=False)  # no reference counts: see mesh_collisions.mesh_range
 def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, bounds, tri, cell_planes, cell_spheres,
-               cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty, corner_dist, corner_offset):
+               cell_start, cell_tris, lo, cell, dims, cell_offset, margin, standoff, cell_empty, corner_dist,
+               corner_offset):
     """Masses i0..i1-1 (see the module's docstring). Returns how many it moved."""
     g = (tri, cell_planes, cell_spheres, cell_start, cell_tris, lo, cell, dims, cell_offset, margin, cell_empty,
          corner_dist, corner_offset)
@@ -39,16 +42,28 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, 
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
             r2 = radius * radius
             listed = ball_list(near_count[m, i])[0] if radius > 0.0 else 0
+            reach = standoff[m]
             if (radius > 0.0 and listed == 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
-                    and in_ball(cx, cy, cz, r2, xx, xy, xz)):
-                continue  # the move lies in a ball that holds no point of the mesh
+                    and in_ball(cx, cy, cz, r2, xx, xy, xz)):  # the move lies in a ball that holds no point of
+                inset = radius - reach  # the mesh; x maybe nearer it than float32 can tell, near the ball's edge
+                if not (inset > 0.0 and in_ball(cx, cy, cz, inset * inset, xx, xy, xz)):
+                    xx, xy, xz, nudged = keep_off(g, m, reach, sx, sy, sz, xx, xy, xz)
+                    moved |= nudged
+                continue
             jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
             if jr > 0.0 and in_ball(jx, jy, jz, jr * jr, sx, sy, sz) and in_ball(jx, jy, jz, jr * jr, xx, xy, xz):
-                continue  # or in an inner ball, which holds none either
+                inset = jr - reach  # or in an inner ball, which holds none either
+                if not (inset > 0.0 and in_ball(jx, jy, jz, inset * inset, xx, xy, xz)):
+                    xx, xy, xz, nudged = keep_off(g, m, reach, sx, sy, sz, xx, xy, xz)
+                    moved |= nudged
+                continue
             ball = (cx, cy, cz, r2)
+            near_surface = True  # x may be nearer the mesh than its standoff: unknown where it goes back
             for attempt in range(MAX_CROSSINGS + 1):  # one call site of the (inlined) query: half the compile
-                t, _, _, _ = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
-                if t < 0:
+                t, _, room, grid = crossing_of(g, near, listed, ball, m, i, sx, sy, sz, xx, xy, xz)
+                if t < 0:  # the query's clearance about x; from the list, within its ball
+                    edge = np.inf if grid else radius - np.sqrt((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2)
+                    near_surface = min(room, edge) < reach
                     break
                 if attempt == MAX_CROSSINGS:  # a fold it cannot be placed in: back where the pass left it
                     xx, xy, xz = sx, sy, sz
@@ -61,6 +76,9 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, 
                 xy = xy - d_now * ny + side * SURFACE_OFFSET * ny
                 xz = xz - d_now * nz + side * SURFACE_OFFSET * nz
                 moved = True
+            if near_surface:
+                xx, xy, xz, nudged = keep_off(g, m, reach, sx, sy, sz, xx, xy, xz)
+                moved |= nudged
         if moved:
             x[i, 0], x[i, 1], x[i, 2] = xx, xy, xz
             held += 1
@@ -81,4 +99,4 @@ def hold_meshes(x, pinned, args):
                       bounds=args.bounds, tri=tri,
                       cell_planes=cell_planes, cell_spheres=cell_spheres, cell_start=cell_start,
                       cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin,
-                      cell_empty=cell_empty, corner_dist=corner_dist, corner_offset=corner_offset)
+                      standoff=args.standoff, cell_empty=cell_empty, corner_dist=corner_dist, corner_offset=corner_offset)
