@@ -38,7 +38,7 @@ from numba import njit, prange
 
 from sim.kernels.mesh_nearest import push_out
 from sim.kernels.mesh_standoff import keep_off, keep_off_listed
-from sim.kernels.mesh_query import (NEAR, TIE, TRI_COLUMNS, cell_span, distance_bound, first_crossing, gather_near,
+from sim.kernels.mesh_query import (NEAR, TIE, TRI_COLUMNS, cells_about, distance_bound, first_crossing, gather_near,
                                     grid_arrays, listed_crossing)
 from sim.kernels.surface import SURFACE_OFFSET
 
@@ -102,11 +102,8 @@ def reaches_inside(cell_state, g, m, cx, cy, cz, r):
     the coordinate, so the cells of the ball's box hold every such point. Callers pad r by the margin, far
     beyond the rounding of an in-ball test and of a product by 1 / h where _cell_state divides by h."""
     _, _, _, _, _, lo, cell, dims, cell_offset, _, _, _, _ = g
-    inv_h = 1.0 / cell[m]
-    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = cell_span(lo[m, 0], inv_h, nx, cx - r, cx + r)
-    j0, j1 = cell_span(lo[m, 1], inv_h, ny, cy - r, cy + r)
-    k0, k1 = cell_span(lo[m, 2], inv_h, nz, cz - r, cz + r)
+    nx, ny = dims[m, 0], dims[m, 1]
+    i0, i1, j0, j1, k0, k1 = cells_about(lo, cell, dims, m, cx, cy, cz, r)
     if (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) > MARK_CELLS:
         return True  # a ball grown over many empty rings: not worth reading them all, so it is not marked
     for k in range(k0, k1 + 1):

@@ -43,6 +43,16 @@ def cell_span(lo, inv_h, n, a, b):
 
 
 @njit(cache=True, inline="always")
+def cells_about(lo, cell, dims, m, px, py, pz, r):
+    """(i0, i1, j0, j1, k0, k1): the cells of mesh m's grid that the cube of half side r about p touches."""
+    inv_h = 1.0 / cell[m]
+    i0, i1 = cell_span(lo[m, 0], inv_h, dims[m, 0], px - r, px + r)
+    j0, j1 = cell_span(lo[m, 1], inv_h, dims[m, 1], py - r, py + r)
+    k0, k1 = cell_span(lo[m, 2], inv_h, dims[m, 2], pz - r, pz + r)
+    return i0, i1, j0, j1, k0, k1
+
+
+@njit(cache=True, inline="always")
 def plane_distances(tri, t, sx, sy, sz, xx, xy, xz):
     """The signed distances of x and of s from triangle t's plane."""
     ax, ay, az, nnx, nny, nnz = tri[t, 0], tri[t, 1], tri[t, 2], tri[t, 3], tri[t, 4], tri[t, 5]
@@ -188,11 +198,8 @@ def gather_near(g, m, px, py, pz, near_row, dist):
     margin = margins[m]
     h = cell[m]
     reach = NEAR_REACH * h
-    inv_h = 1.0 / h
-    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = cell_span(lo[m, 0], inv_h, nx, px - reach, px + reach)
-    j0, j1 = cell_span(lo[m, 1], inv_h, ny, py - reach, py + reach)
-    k0, k1 = cell_span(lo[m, 2], inv_h, nz, pz - reach, pz + reach)
+    nx, ny = dims[m, 0], dims[m, 1]
+    i0, i1, j0, j1, k0, k1 = cells_about(lo, cell, dims, m, px, py, pz, reach)
     base = cell_offset[m]
     cut = reach  # beyond the cube's faces (or off the grid, where nothing lies)
     count = 0

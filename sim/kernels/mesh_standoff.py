@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from sim.kernels.mesh_nearest import closest_point
-from sim.kernels.mesh_query import cell_span
+from sim.kernels.mesh_query import cells_about
 
 STANDOFF_ROUNDING = 2.0 ** -23  # 2 times float32's rounding of a value (2^-24 of its size)
 
@@ -74,11 +74,8 @@ def keep_off(g, m, reach, sx, sy, sz, px, py, pz):
     """p kept off mesh m's triangles by their standoff (see the module's doc): (x, y, z, moved). Reads the grid's
     cells within `reach` (MeshArgs.standoff) of p; s (the path's start) picks the side where p lies in a plane."""
     tri, planes, _, cell_start, cell_tris, lo, cell, dims, cell_offset, margins, _, _, _ = g
-    inv_h = 1.0 / cell[m]
-    nx, ny, nz = dims[m, 0], dims[m, 1], dims[m, 2]
-    i0, i1 = cell_span(lo[m, 0], inv_h, nx, px - reach, px + reach)
-    j0, j1 = cell_span(lo[m, 1], inv_h, ny, py - reach, py + reach)
-    k0, k1 = cell_span(lo[m, 2], inv_h, nz, pz - reach, pz + reach)
+    nx, ny = dims[m, 0], dims[m, 1]
+    i0, i1, j0, j1, k0, k1 = cells_about(lo, cell, dims, m, px, py, pz, reach)
     far = reach + 2.0 * margins[m]  # the float32 planes rule out most entries (as in first_crossing)
     best_t, best_d, best_plane, best_eps = -1, np.inf, 0.0, 0.0
     for k in range(k0, k1 + 1):
