@@ -14,13 +14,15 @@ two triangles keeps the `plane` scene's trajectory bit for bit.
 
 Each mesh has a bound (MeshArgs.standoff) on every triangle's standoff within its grid: a path whose clearance
 reaches that far needs no test. The answer is a function of the mass's position alone, whichever of the pass's
-shortcuts found the clearance: the nearest triangle within its standoff (the lowest index on a tie).
+shortcuts found the clearance: the nearest triangle within its standoff (the lowest index on a tie). Where the
+move would cross another triangle (a mass wedged in a crease, near both faces), the mass stays: moving off one
+face put a mass of a drape over the ogre scan 4 mm behind the other within three frames.
 """
 import numpy as np
 from numba import njit
 
 from sim.kernels.mesh_nearest import closest_point
-from sim.kernels.mesh_query import cells_about
+from sim.kernels.mesh_query import cells_about, first_crossing, listed_crossing
 
 STANDOFF_ROUNDING = 2.0 ** -23  # 2 times float32's rounding of a value (2^-24 of its size)
 
@@ -87,7 +89,10 @@ def keep_off(g, m, reach, sx, sy, sz, px, py, pz):
                         continue
                     best_t, best_d, best_plane, best_eps = _nearer(tri, cell_tris[e], px, py, pz, best_t, best_d,
                                                                    best_plane, best_eps)
-    return _moved_off(tri, best_t, best_plane, best_eps, sx, sy, sz, px, py, pz)
+    qx, qy, qz, moved = _moved_off(tri, best_t, best_plane, best_eps, sx, sy, sz, px, py, pz)
+    if moved and first_crossing(g, m, px, py, pz, qx, qy, qz)[0] >= 0:  # in a crease the move would cross the
+        return px, py, pz, False  # other face: it stays
+    return qx, qy, qz, moved
 
 
 @njit(cache=True, inline="always")
@@ -98,4 +103,7 @@ def keep_off_listed(tri, near, count, m, i, sx, sy, sz, px, py, pz):
     for k in range(count):
         best_t, best_d, best_plane, best_eps = _nearer(tri, near[m, i, k], px, py, pz, best_t, best_d, best_plane,
                                                        best_eps)
-    return _moved_off(tri, best_t, best_plane, best_eps, sx, sy, sz, px, py, pz)
+    qx, qy, qz, moved = _moved_off(tri, best_t, best_plane, best_eps, sx, sy, sz, px, py, pz)
+    if moved and listed_crossing(tri, near, count, m, i, px, py, pz, qx, qy, qz)[0] != -1:  # (the move stays in
+        return px, py, pz, False  # the listing ball: its list answers, a tie as a crossing)
+    return qx, qy, qz, moved
