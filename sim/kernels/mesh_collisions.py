@@ -182,8 +182,9 @@ def mesh_range(x, x_last, pinned, contacts, i0, i1, first, count, after, clear, 
             cx, cy, cz, radius = clear[m, i, 0], clear[m, i, 1], clear[m, i, 2], clear[m, i, 3]
             listed, marked = 0, False  # the ball's list and mark (ball_list), where it holds every point of the paths
             if not first and radius > 0.0:
-                r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2, (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2)
-                if moved:  # (rarely: a is s otherwise, and a third distance a mass cost 5-9 % of the pass)
+                r2 = max((xx - cx) ** 2 + (xy - cy) ** 2 + (xz - cz) ** 2,
+                         (sx - cx) ** 2 + (sy - cy) ** 2 + (sz - cz) ** 2)
+                if moved:  # (rarely: a is s otherwise, and a third distance a mass cost 3-7 % of the pass)
                     r2 = max(r2, (ax - cx) ** 2 + (ay - cy) ** 2 + (az - cz) ** 2)
                 if r2 < radius * radius:
                     listed, marked = ball_list(near_count[m, i])
@@ -301,8 +302,8 @@ def collide_meshes_shared(x, x_last, pinned, args, contacts, chunks):
                        near_count=near_count, near=near, inner=inner, bounds=bounds, closed=closed, friction=friction,
                        cell_state=cell_state, tri=tri, cell_planes=cell_planes, cell_spheres=cell_spheres,
                        cell_start=cell_start, cell_tris=cell_tris, lo=lo, cell=cell, dims=dims,
-                       cell_offset=cell_offset, margin=margin, standoff=standoff, cell_empty=cell_empty, corner_dist=corner_dist,
-                       corner_offset=corner_offset, vertex_normals=vertex_normals,
+                       cell_offset=cell_offset, margin=margin, standoff=standoff, cell_empty=cell_empty,
+                       corner_dist=corner_dist, corner_offset=corner_offset, vertex_normals=vertex_normals,
                        tri_vertices=tri_vertices, edge_normals=edge_normals, point=point, normal=normal, dist=dist)
     args.first[0] = False
 

@@ -43,17 +43,17 @@ def hold_range(x, pinned, i0, i1, count, after, clear, near_count, near, inner, 
             r2 = radius * radius
             listed = ball_list(near_count[m, i])[0] if radius > 0.0 else 0
             reach = standoff[m]
-            if (radius > 0.0 and listed == 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
-                    and in_ball(cx, cy, cz, r2, xx, xy, xz)):  # the move lies in a ball that holds no point of
-                inset = radius - reach  # the mesh; x maybe nearer it than float32 can tell, near the ball's edge
-                if not (inset > 0.0 and in_ball(cx, cy, cz, inset * inset, xx, xy, xz)):
-                    xx, xy, xz, nudged = keep_off(g, m, reach, sx, sy, sz, xx, xy, xz)
-                    moved |= nudged
-                continue
             jx, jy, jz, jr = inner[m, i, 0], inner[m, i, 1], inner[m, i, 2], inner[m, i, 3]
-            if jr > 0.0 and in_ball(jx, jy, jz, jr * jr, sx, sy, sz) and in_ball(jx, jy, jz, jr * jr, xx, xy, xz):
-                inset = jr - reach  # or in an inner ball, which holds none either
-                if not (inset > 0.0 and in_ball(jx, jy, jz, inset * inset, xx, xy, xz)):
+            if (radius > 0.0 and listed == 0 and in_ball(cx, cy, cz, r2, sx, sy, sz)
+                    and in_ball(cx, cy, cz, r2, xx, xy, xz)):
+                hx, hy, hz, hr = cx, cy, cz, radius  # the move lies in a ball that holds no point of the mesh
+            elif jr > 0.0 and in_ball(jx, jy, jz, jr * jr, sx, sy, sz) and in_ball(jx, jy, jz, jr * jr, xx, xy, xz):
+                hx, hy, hz, hr = jx, jy, jz, jr  # or in an inner ball, which holds none either
+            else:
+                hx, hy, hz, hr = 0.0, 0.0, 0.0, 0.0
+            if hr > 0.0:  # x maybe nearer the mesh than float32 can tell, near the ball's edge
+                inset = hr - reach
+                if not (inset > 0.0 and in_ball(hx, hy, hz, inset * inset, xx, xy, xz)):
                     xx, xy, xz, nudged = keep_off(g, m, reach, sx, sy, sz, xx, xy, xz)
                     moved |= nudged
                 continue
@@ -99,4 +99,5 @@ def hold_meshes(x, pinned, args):
                       bounds=args.bounds, tri=tri,
                       cell_planes=cell_planes, cell_spheres=cell_spheres, cell_start=cell_start,
                       cell_tris=cell_tris, lo=lo, cell=cell, dims=dims, cell_offset=cell_offset, margin=margin,
-                      standoff=args.standoff, cell_empty=cell_empty, corner_dist=corner_dist, corner_offset=corner_offset)
+                      standoff=args.standoff, cell_empty=cell_empty, corner_dist=corner_dist,
+                      corner_offset=corner_offset)
