@@ -206,8 +206,9 @@ def _check_meshes(scene: dict, origin: str, overrides, base: Path) -> None:
         normalise_entry(entry, base)
         try:
             load_mesh(entry)
-        except MeshFileError as exc:
-            where = _blame(origin, ["mesh", i, "file"], overrides)
+        except MeshFileError as exc:  # the file, or its placement (a vertex sent past MAX_COORDINATE)
+            where = next((w for w in (_blame(origin, ["mesh", i, key], overrides)
+                                      for key in ("file", "scale", "rotation", "origin")) if w != origin), origin)
             raise SceneError(f"{where}: mesh[{i}].file: {entry['file']}: {exc}") from None
 
 

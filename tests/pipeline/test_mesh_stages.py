@@ -156,6 +156,8 @@ def test_set_reaches_a_mesh_entry_and_the_schema_names_the_key(tmp_path, run_cli
     assert scene["mesh"][0]["resolved_file"] == "scenes/models/table.obj"  # a built-in's: the same everywhere
     with pytest.raises(SceneError, match=r"table\.json, with mesh\[0\]\.scale=-1: mesh\[0\]\.scale"):
         load_scene("table", ["mesh[0].scale=-1"])
+    with pytest.raises(SceneError, match=r"table\.json, with mesh\[0\]\.scale=1e300: mesh\[0\]\.file: .*beyond"):
+        load_scene("table", ["mesh[0].friction=0.5", "mesh[0].scale=1e300"])  # the placement, not the file
     with pytest.raises(SceneError, match=r"mesh\[3\]: no such item \(there are 1\)"):
         load_scene("table", ["mesh[3].scale=2"])
     result = run_cli("simulate", "table", "--set", "mesh[0].file=nowhere.stl", "--frames", "2",
