@@ -57,8 +57,29 @@ def place(vertices: np.ndarray, scale, rotation, origin) -> np.ndarray:
     return np.ascontiguousarray(out)
 
 
+def _binary_stl_problem(path: Path) -> str | None:
+    """Why an STL that is not ASCII (no "facet" in its first kilobyte) cannot be a whole binary one: its
+    size must be 84 bytes plus 50 per triangle of the header's count. trimesh reads such a file as ASCII and
+    fails for a reason that names neither (a missing text-encoding module, here)."""
+    with path.open("rb") as f:
+        head = f.read(1024)
+    if b"facet" in head:
+        return None
+    size = path.stat().st_size
+    if size < 84:
+        return f"{size} bytes: too short for a binary STL (84 bytes of header and count)"
+    count = int.from_bytes(head[80:84], "little")
+    if size != 84 + 50 * count:
+        return (f"a binary STL whose header gives {count} triangles ({84 + 50 * count} bytes), but the file has "
+                f"{size} bytes: truncated, or not an STL")
+    return None
+
+
 def _read_trimesh(path: Path):
     import trimesh
+    problem = _binary_stl_problem(path) if path.suffix.lower() == ".stl" else None
+    if problem is not None:
+        raise MeshFileError(problem)
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except IndexError as exc:

@@ -127,6 +127,8 @@ def test_colliders_keep_their_own_material_whatever_the_cloths_shader(mesh_log, 
      "flat.obj: has no triangle of non-zero area (2, each a line or a point)"),
     (lambda d: (d / "broken.usda").write_text("#usda 1.0\n( not valid\n") and "broken.usda",
      "broken.usda: cannot read as USD: "),
+    (lambda d: (d / "cut.stl").write_bytes(bytes(80) + (1000).to_bytes(4, "little") + bytes(50)) and "cut.stl",
+     "cut.stl: a binary STL whose header gives 1000 triangles (50084 bytes), but the file has 134 bytes"),
 ])
 def test_a_bad_mesh_is_one_line_naming_scene_key_and_file(tmp_path, run_cli, make, message):
     if message.startswith("broken.usda"):
