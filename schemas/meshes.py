@@ -58,12 +58,12 @@ def place(vertices: np.ndarray, scale, rotation, origin) -> np.ndarray:
 
 
 def _binary_stl_problem(path: Path) -> str | None:
-    """Why an STL that is not ASCII (no "facet" in its first kilobyte) cannot be a whole binary one: its
-    size must be 84 bytes plus 50 per triangle of the header's count. trimesh reads such a file as ASCII and
-    fails for a reason that names neither (a missing text-encoding module, here)."""
+    """Why an STL that is not ASCII (no "facet" or "endsolid" in its first 64 kB) cannot be a whole binary
+    one: its size must be 84 bytes plus 50 per triangle of the header's count. trimesh reads such a file as
+    ASCII and fails for a reason that names neither (a missing text-encoding module, here)."""
     with path.open("rb") as f:
-        head = f.read(1024)
-    if b"facet" in head:
+        head = f.read(1 << 16)
+    if b"facet" in head or b"endsolid" in head:
         return None
     size = path.stat().st_size
     if size < 84:
