@@ -1,8 +1,9 @@
 """The static structure of the mesh colliders, built once per scene: per-triangle planes, pseudo-normals and a
 uniform grid of triangles (sim.kernels.mesh_collisions reads it).
 
-The cell is the mesh's mean edge (CELL_EDGES), grown where the grid would pass MAX_CELLS, so a cell holds a few
-triangles whatever the mesh's size and a mass's query costs the same at 1k or 300k triangles. Empty cells are
+The cell is the mesh's mean edge (CELL_EDGES), grown where the grid would pass its budget of cells
+(CELLS_PER_TRIANGLE a triangle, at least MIN_CELL_BUDGET, at most MAX_CELLS), so a cell holds a few triangles
+whatever the mesh's size and a mass's query costs the same at 1k or 300k triangles. Empty cells are
 sorted once into outside and (for a closed mesh) inside, by a flood fill from the grid's border and one
 winding number per enclosed region, and each learns how many rings of empty cells lie about it (empty_rings).
 Each corner of the grid learns its distance to the mesh, up to a cell (corner_distances). The per-triangle
@@ -25,7 +26,14 @@ from sim.kernels.mesh_query import EMPTY_MAX
 from sim.kernels.mesh_standoff import standoff_bound
 from sim.mesh_topology import capped_holes, pseudo_normals, shared_vertices
 
-MAX_CELLS = 1 << 22  # per mesh: 4M cells, 48 MB of tables at most
+MAX_CELLS = 1 << 22  # per mesh: 4M cells, 56 MB of tables at most
+# ... and at most CELLS_PER_TRIANGLE a triangle, or MIN_CELL_BUDGET. A run pays for every cell of the build's
+# passes (the flood fill, the empty rings, the corner distances) and for the memory they touch the first
+# time; the queries pay for the triangles a cell holds. Over a 300k-triangle rock the pass took the same time
+# with 0.9M cells as with 3.3M, and `clothsim simulate` over igea (269k) built in 0.67-1.01 s against 0.99-1.08.
+# Over an 895k-triangle rock 0.6M cells cost the drape 12 % (2.35M are its own): there the cap is 3.6M.
+CELLS_PER_TRIANGLE = 4
+MIN_CELL_BUDGET = 1 << 20
 CELL_EDGES = 1.0  # cell size in mean triangle edges: about 8 triangles a query whatever the mesh's size
 
 
@@ -229,7 +237,8 @@ def build_mesh(vertices, triangles, friction: float) -> MeshCollider:
     extent = vertices.max(0) - vertices.min(0)
     size = max(float(extent.max()), 1e-9)
     cell = max(CELL_EDGES * float(edges.mean()), size * 1e-6)
-    while np.prod(np.floor(extent / cell) + 3) > MAX_CELLS:
+    budget = min(MAX_CELLS, max(MIN_CELL_BUDGET, CELLS_PER_TRIANGLE * triangles.shape[0]))
+    while np.prod(np.floor(extent / cell) + 3) > budget:
         cell *= 1.25
     lo = vertices.min(0) - cell  # one empty layer all round: the flood fill's outside
     dims = (np.floor(extent / cell).astype(np.int64) + 3)
