@@ -30,7 +30,7 @@ MAX_CELLS = 1 << 22  # per mesh: 4M cells, 56 MB of tables at most
 # ... and at most CELLS_PER_TRIANGLE a triangle, or MIN_CELL_BUDGET. A run pays for every cell of the build's
 # passes (the flood fill, the empty rings, the corner distances) and for the memory they touch the first
 # time; the queries pay for the triangles a cell holds. Over a 300k-triangle rock the pass took the same time
-# with 0.9M cells as with 3.3M, and `clothsim simulate` over igea (269k) built in 0.67-1.01 s against 0.99-1.08.
+# with 0.9M cells as with 3.3M, and `clothsim simulate` over igea (269k) built in 0.67-0.70 s against 1.02-1.04.
 # Over an 895k-triangle rock 0.6M cells cost the drape 12 % (2.35M are its own): there the cap is 3.6M.
 CELLS_PER_TRIANGLE = 4
 MIN_CELL_BUDGET = 1 << 20

@@ -110,3 +110,15 @@ def test_winding_numbers_tell_inside_from_outside():
     got, want = winding_numbers(vertices, triangles, points), brute_winding_numbers(vertices, triangles, points)
     assert np.allclose(got, want, atol=1e-9)
     assert (got > 0.5).any() and (got < 0.5).any()
+
+
+def test_the_grid_keeps_within_its_budget_of_cells():
+    """A grid takes at most CELLS_PER_TRIANGLE cells a triangle (at least MIN_CELL_BUDGET): its build passes over
+    every cell, however few triangles there are. Two small triangles 50 m apart would want 2e11 cells of their
+    mean edge."""
+    from sim.mesh_grid import CELLS_PER_TRIANGLE, MIN_CELL_BUDGET
+    small = np.array([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.0, 0.01]])
+    vertices = np.vstack([small, small + [50.0, 1.0, 50.0]])
+    triangles = np.array([[0, 1, 2], [3, 4, 5]])
+    collider = build_mesh(vertices, triangles, 0.3)
+    assert MIN_CELL_BUDGET // 2 < np.prod(collider.dims) <= max(MIN_CELL_BUDGET, CELLS_PER_TRIANGLE * 2)
