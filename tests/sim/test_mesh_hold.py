@@ -12,10 +12,11 @@ from sim.state import State
 TOP = 0.5  # the box's top face
 
 
-def corrected(scene, meshes, positions):
-    """The positions after one pass of the corrections, starting at rest there (the mesh pass moves nothing)."""
+def corrected(scene, meshes, positions, last=None):
+    """The positions after one pass of the corrections, from `last` (default: at rest there, so that the mesh
+    pass moves nothing)."""
     model = build_model(scene, None, meshes)
-    state = State(positions.copy(), positions.copy())
+    state = State(positions.copy(), (positions if last is None else last).copy())
     Corrections(model).apply(state)
     return state.positions
 

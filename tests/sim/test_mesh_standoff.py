@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim import build_model
-from sim.corrections import Corrections
 from sim.kernels.mesh_standoff import STANDOFF_ROUNDING
-from sim.state import State
+from tests.sim.test_mesh_hold import corrected
 
 # a tilted open quad about (0.5, 0.6, 0.5), where float32 values lie 6e-8 apart: no axis-aligned luck
 CENTRE = np.array([0.5, 0.6, 0.5])
@@ -18,13 +16,6 @@ TRIANGLES = np.array([[0, 3, 2], [0, 2, 1]])
 def _normal():
     n = np.cross(QUAD[3] - QUAD[0], QUAD[2] - QUAD[0])
     return n / np.linalg.norm(n)
-
-
-def _corrected(scene, meshes, positions, last):
-    model = build_model(scene, None, meshes)
-    state = State(positions.copy(), last.copy())
-    Corrections(model).apply(state)
-    return state.positions
 
 
 def _scene(make_scene):
@@ -56,7 +47,7 @@ def test_a_mass_a_nanometre_above_a_tilted_quad_is_moved_where_float32_keeps_it_
     start = _cloth_at(x)  # arrived from 1 mm above without crossing: the pass has nothing to correct
     last = start.copy()
     last[0] = spot + 1e-3 * n
-    got = _corrected(_scene(make_scene), [(QUAD, TRIANGLES)], start, last)[0]
+    got = corrected(_scene(make_scene), [(QUAD, TRIANGLES)], start, last)[0]
     height = np.dot(got - spot, n)
     far = np.abs(QUAD).max(axis=0)
     bound = STANDOFF_ROUNDING * float(np.dot(np.abs(n), np.abs(x) + far))
@@ -73,10 +64,10 @@ def test_a_mass_far_enough_from_the_quad_and_a_floor_at_zero_keep_their_bytes(ma
     start = _cloth_at(x)
     last = start.copy()
     last[0] = spot + 1e-3 * n
-    assert np.array_equal(_corrected(_scene(make_scene), [(QUAD, TRIANGLES)], start, last), start)
+    assert np.array_equal(corrected(_scene(make_scene), [(QUAD, TRIANGLES)], start, last), start)
     # float32 resolves any height above a floor at y = 0: a mass 1e-12 m above it stays there
     floor = (np.array([[-2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [2.0, 0.0, 2.0], [-2.0, 0.0, 2.0]]), TRIANGLES)
     start = _cloth_at(np.array([0.5, 1e-12, 0.5]))
     last = start.copy()
     last[0, 1] = 1e-3
-    assert np.array_equal(_corrected(_scene(make_scene), [floor], start, last), start)
+    assert np.array_equal(corrected(_scene(make_scene), [floor], start, last), start)
